@@ -1,0 +1,72 @@
+"""Explicit 4th-order Adams–Bashforth on the extended state, eq. (54) with FORMULATION §3.
+
+    ŝ_i = [x_i; f_{i−1}; f_{i−2}; f_{i−3}]                                     [4·3n]
+    f_i = f(x_i, k, φ_i)
+    x_{i+1} = x_i + τ/24 (55 f_i − 59 f_{i−1} + 37 f_{i−2} − 9 f_{i−3})      (i ≥ 3)
+    ŝ_{i+1} = [x_{i+1}; f_i; f_{i−1}; f_{i−2}]
+
+The paper gives no start-up rule; the first three steps (i = 0, 1, 2) use classical RK4 with
+φ_i held over the step, and fill the history slots with f_i, so that at i = 3 the history is
+exactly [f_2; f_1; f_0]. ŝ_0 = [x_0; 0; 0; 0] (the zero slots are never used).
+The step map is time-varying only in that stages 0–2 use ``startup_step``.
+(Hairer, Nørsett & Wanner, Solving ODEs I, §III.1, eq. 1.5 for the coefficients.)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from .._jax import jnp
+from ..loop.closed_loop import ClosedLoop
+from .rk4 import rk4_step
+
+#: AB4 weights of f_i, f_{i−1}, f_{i−2}, f_{i−3} (HNW I, Table III.1.1).
+AB4_WEIGHTS = (55.0 / 24.0, -59.0 / 24.0, 37.0 / 24.0, -9.0 / 24.0)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class AB4:
+    """AB4 with RK4 start-up as a step map on the extended state (eq. 54).
+
+    Attributes:
+        loop: the closed loop f(x, k, φ).
+        tau: step τ = t_f / N (s).
+    """
+
+    loop: ClosedLoop
+    tau: float
+    name = "ab4"
+    n_startup = 3
+
+    @property
+    def n_s(self) -> int:
+        """Extended-state dimension, 4·3n."""
+        return 4 * self.loop.n_x
+
+    def initial(self, x0):
+        """ŝ_0 = [x_0; 0; 0; 0]."""
+        x0 = jnp.asarray(x0)
+        return jnp.concatenate([x0, jnp.zeros(3 * x0.shape[0], dtype=x0.dtype)])
+
+    def state(self, s):
+        """x from ŝ."""
+        return s[..., : self.loop.n_x]
+
+    def _split(self, s):
+        nx = self.loop.n_x
+        return s[:nx], s[nx:2 * nx], s[2 * nx:3 * nx], s[3 * nx:]
+
+    def startup_step(self, s, k, phi):
+        """Stages 0–2: RK4 for x, history shifted in."""
+        x, f1, f2, _ = self._split(s)
+        f0 = self.loop.rhs(x, k, phi)
+        x_next = rk4_step(self.loop.rhs, x, k, phi, self.tau, f0=f0)
+        return jnp.concatenate([x_next, f0, f1, f2])
+
+    def step(self, s, k, phi):
+        """Stages ≥ 3: the AB4 step (54)."""
+        x, f1, f2, f3 = self._split(s)
+        f0 = self.loop.rhs(x, k, phi)
+        b0, b1, b2, b3 = AB4_WEIGHTS
+        x_next = x + self.tau * (b0 * f0 + b1 * f1 + b2 * f2 + b3 * f3)
+        return jnp.concatenate([x_next, f0, f1, f2])

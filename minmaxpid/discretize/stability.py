@@ -1,0 +1,107 @@
+"""Linear stability of the discrete loop: is τλ inside the scheme's absolute-stability region?
+
+For the test equation ẏ = λy (z = τλ):
+- AB4 (eq. 54): y_{i+1} = y_i + z/24 (55 y_i − 59 y_{i−1} + 37 y_{i−2} − 9 y_{i−3}), stable when
+  every root ζ of ζ⁴ − (1 + 55z/24) ζ³ + 59z/24 ζ² − 37z/24 ζ + 9z/24 has |ζ| < 1
+  (HNW I, §III.3; on the real axis this is −0.3 < z < 0, FORMULATION §3).
+- RK4: |1 + z + z²/2 + z³/6 + z⁴/24| ≤ 1 (real-axis limit z > −2.785).
+
+``check_step`` linearises the closed loop at the initial state and at the set-point (φ = 0,
+the initial gains) and refuses a step whose τλ leaves the region, saying which N would do.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jax import jax, jnp
+
+_EPS = 1e-12
+
+
+class UnstableStepError(ValueError):
+    """The horizon/step puts the discrete (or the continuous) closed loop outside stability."""
+
+
+def ab4_root_modulus(z: complex) -> float:
+    """Largest |ζ| of the AB4 characteristic polynomial at z = τλ."""
+    coeffs = [1.0, -(1.0 + 55.0 * z / 24.0), 59.0 * z / 24.0, -37.0 * z / 24.0, 9.0 * z / 24.0]
+    return float(np.max(np.abs(np.roots(coeffs))))
+
+
+def rk4_amplification(z: complex) -> float:
+    """|R(z)| of classical RK4."""
+    return float(abs(1.0 + z + z * z / 2.0 + z ** 3 / 6.0 + z ** 4 / 24.0))
+
+
+def scheme_stable(scheme_name: str, z: complex) -> bool:
+    """True when z = τλ lies inside the scheme's absolute-stability region."""
+    if scheme_name == "ab4":
+        return ab4_root_modulus(z) < 1.0 - _EPS
+    if scheme_name == "rk4":
+        return rk4_amplification(z) < 1.0 - _EPS
+    raise ValueError(f"unknown scheme {scheme_name!r}")
+
+
+def loop_eigenvalues(loop, x, k) -> np.ndarray:
+    """Eigenvalues of ∂f/∂x at (x, k, φ = 0), [3n] complex (1/s)."""
+    phi0 = jnp.zeros(loop.n_phi)
+    A = jax.jacfwd(loop.rhs)(jnp.asarray(x, dtype=jnp.float64), jnp.asarray(k, dtype=jnp.float64),
+                             phi0)
+    return np.linalg.eigvals(np.asarray(A))
+
+
+def max_stable_step(scheme_name: str, eigenvalues, tau_hi: float) -> float:
+    """Largest τ ≤ tau_hi (by bisection) with every τλ inside the region (λ with Re λ < 0)."""
+    lams = [lam for lam in np.atleast_1d(eigenvalues) if lam.real < 0.0]
+
+    def ok(tau):
+        return all(scheme_stable(scheme_name, tau * lam) for lam in lams)
+
+    if ok(tau_hi):
+        return tau_hi
+    lo, hi = 0.0, tau_hi
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
+def check_step(scheme, k, points: dict[str, np.ndarray], t_f: float) -> dict[str, np.ndarray]:
+    """Refuse a step τ that makes the linearised discrete loop unstable.
+
+    Args:
+        scheme: an ``AB4``/``RK4`` step map (its ``tau``, ``name``, ``loop``).
+        k: [3n] gains.  points: name -> state x [3n] at which to linearise.
+        t_f: horizon (s), used to say which N is needed.
+    Returns:
+        The eigenvalues at each point (for reports).
+    Raises:
+        UnstableStepError: naming the eigenvalue, τλ, the point and the N that would be stable;
+        also when the continuous loop itself has an eigenvalue with Re λ > 0.
+    """
+    eigs = {name: loop_eigenvalues(scheme.loop, x, k) for name, x in points.items()}
+    for where, lams in eigs.items():
+        bad = [lam for lam in lams if lam.real > 1e-9]
+        if bad:
+            lam = max(bad, key=lambda l: l.real)
+            raise UnstableStepError(
+                f"the closed loop linearised at the {where} is unstable with these gains: "
+                f"eigenvalue λ = {lam:.4g} 1/s has a positive real part (for a joint of inertia "
+                f"m, a PID is stable when K_P·K_D > m·K_I); lower K_I or raise K_P, K_D")
+    for where, lams in eigs.items():
+        for lam in lams:
+            if lam.real < 0.0 and not scheme_stable(scheme.name, scheme.tau * lam):
+                all_lams = np.concatenate(list(eigs.values()))
+                tau_max = max_stable_step(scheme.name, all_lams, scheme.tau)
+                n_min = math.ceil(t_f / tau_max) if tau_max > 0 else float("inf")
+                limit = "−0.3 < τλ < 0" if scheme.name == "ab4" else "−2.78 < τλ < 0"
+                raise UnstableStepError(
+                    f"step τ = t_f/N = {scheme.tau:.6g} s puts the linearised closed loop outside "
+                    f"the {scheme.name.upper()} stability region: eigenvalue λ = {lam:.4g} 1/s at "
+                    f"the {where} gives τλ = {scheme.tau * lam:.4g} (on the real axis "
+                    f"{scheme.name.upper()} needs {limit}); increase N to at least {n_min} "
+                    f"(τ ≤ {tau_max:.4g} s) or lower the gains")
+    return eigs

@@ -1,0 +1,111 @@
+"""The closed loop of a manipulator, a PID law with gravity compensation and faulty sensors.
+
+Eqs. (11)–(16). With x = [q̂; q̇; v] (q̂ = q − q_d, v the integrator state), gains
+k = [K_P; K_D; K_I] (diagonals, [3n]) and faults φ = [φ_p; φ_v] ([s_p + s_v]):
+
+    u   = −K_P (q̂ + F_p φ_p) − K_D (q̇ + F_v φ_v) − K_I v             (13), PID part
+    τ_a = u + g(q)                                                    (11), applied torque
+    M(q) q̈ + C(q, q̇) q̇ = u                                            (15)
+    v̇   = q̂ + F_p φ_p                                                 (16)
+
+The D term uses the *measured* velocity (FORMULATION §2). Gravity is compensated with the true
+q, as (13)–(15) do: g cancels exactly and only M and C enter the loop. The calling convention is
+``loop(x, k, phi) -> (ẋ, u)``, a pure function of JAX arrays (jit, vmap, autodiff, hyper-dual).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .._jax import jnp
+from ..robots.base import Robot
+from .faults import FaultModel
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ClosedLoop:
+    """Robot + set-point + fault model: the right-hand side f(x, k, φ) of (15)–(16).
+
+    Attributes:
+        robot: the manipulator (n joints).
+        q_d: [n] desired constant joint position (rad / m).
+        faults: where the fault channels enter the readings.
+    """
+
+    robot: Robot
+    q_d: np.ndarray
+    faults: FaultModel
+
+    def __post_init__(self):
+        q_d = np.asarray(self.q_d, dtype=np.float64).reshape(-1)
+        if q_d.shape != (self.robot.n,):
+            raise ValueError(f"qd must have {self.robot.n} entries (one per joint), got {q_d.shape}")
+        if not np.all(np.isfinite(q_d)):
+            raise ValueError(f"qd must be finite, got {q_d.tolist()}")
+        if self.faults.n != self.robot.n:
+            raise ValueError(f"F_p and F_v must have {self.robot.n} rows, got {self.faults.n}")
+        q_d.setflags(write=False)
+        object.__setattr__(self, "q_d", q_d)
+
+    # Sizes ---------------------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Joints."""
+        return self.robot.n
+
+    @property
+    def n_x(self) -> int:
+        """State dimension, 3n: x = [q̂; q̇; v]."""
+        return 3 * self.robot.n
+
+    @property
+    def n_k(self) -> int:
+        """Gain dimension, 3n."""
+        return 3 * self.robot.n
+
+    @property
+    def n_phi(self) -> int:
+        """Fault channels, s_p + s_v."""
+        return self.faults.n_phi
+
+    # State helpers -------------------------------------------------------------------------
+    def split_state(self, x):
+        """x [3n] -> (q̂, q̇, v), each [n]."""
+        n = self.n
+        return x[:n], x[n:2 * n], x[2 * n:]
+
+    def initial_state(self, q0, dq0=None, v0=None) -> np.ndarray:
+        """x0 = [q0 − q_d; q̇0; v0] (q̇0 = v0 = 0 unless given), [3n]."""
+        n = self.n
+        q0 = np.asarray(q0, dtype=np.float64).reshape(-1)
+        dq0 = np.zeros(n) if dq0 is None else np.asarray(dq0, dtype=np.float64).reshape(-1)
+        v0 = np.zeros(n) if v0 is None else np.asarray(v0, dtype=np.float64).reshape(-1)
+        return np.concatenate([q0 - self.q_d, dq0, v0])
+
+    # The loop ------------------------------------------------------------------------------
+    def pid(self, x, k, phi):
+        """PID torque u (without gravity compensation), eq. (13): [n]."""
+        n = self.n
+        q_hat, dq, v = self.split_state(x)
+        dp, dv = self.faults.offsets(phi)
+        return -k[:n] * (q_hat + dp) - k[n:2 * n] * (dq + dv) - k[2 * n:] * v
+
+    def __call__(self, x, k, phi):
+        """f(x, k, φ) -> (ẋ [3n], u [n]), eqs. (13)–(16)."""
+        q_hat, dq, _ = self.split_state(x)
+        q = q_hat + jnp.asarray(self.q_d)
+        u = self.pid(x, k, phi)
+        ddq = jnp.linalg.solve(self.robot.M(q), u - self.robot.Cqd(q, dq))
+        dp, _ = self.faults.offsets(phi)
+        return jnp.concatenate([dq, ddq, q_hat + dp]), u
+
+    def rhs(self, x, k, phi):
+        """ẋ only, [3n]."""
+        return self(x, k, phi)[0]
+
+    def applied_torque(self, x, k, phi):
+        """τ_a = u + g(q), the torque/force the actuators deliver, eq. (11): [n]."""
+        q_hat, _, _ = self.split_state(x)
+        return self.pid(x, k, phi) + self.robot.g(q_hat + jnp.asarray(self.q_d))

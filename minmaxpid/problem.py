@@ -1,0 +1,171 @@
+"""The problem: robot, task, fault model, initial gains, horizon, weights and solver settings.
+
+A :class:`Problem` is the frozen, validated bundle that every stage of the pipeline reads
+(built from a TOML file by :mod:`minmaxpid.config`, or in Python). It owns the closed loop and
+the discretisation built from it, so that compiled functions are cached per problem.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from functools import cached_property
+
+import numpy as np
+
+from .discretize import make_scheme
+from .discretize.stability import check_step
+from .loop import ClosedLoop, FaultModel, Gains
+from .objective import Weights
+from .robots.base import Robot
+
+
+def _vector(name: str, value, n: int) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=np.float64).reshape(-1) if np.ndim(value) else None
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a list of {n} numbers, got {value!r}") from None
+    if arr is None or arr.shape != (n,):
+        raise ValueError(f"{name} must be a list of {n} numbers (one per joint), got {value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Horizon:
+    """t_f (s) and the number of steps N ≥ 4; τ = t_f/N (FORMULATION §3)."""
+
+    t_f: float = 2.0
+    N: int = 2000
+
+    def __post_init__(self):
+        if isinstance(self.t_f, bool) or not isinstance(self.t_f, (int, float)):
+            raise TypeError(f"t_f must be a number of seconds, got {self.t_f!r}")
+        if not math.isfinite(self.t_f) or self.t_f <= 0:
+            raise ValueError(f"t_f must be a finite positive number of seconds, got {self.t_f!r}")
+        if isinstance(self.N, bool) or not isinstance(self.N, (int, np.integer)):
+            raise TypeError(f"N must be an integer number of steps, got {self.N!r}")
+        if self.N < 4:
+            raise ValueError(f"N must be at least 4 (AB4 needs 3 start-up steps), got {self.N}")
+        object.__setattr__(self, "t_f", float(self.t_f))
+        object.__setattr__(self, "N", int(self.N))
+
+    @property
+    def tau(self) -> float:
+        """Step τ = t_f / N (s)."""
+        return self.t_f / self.N
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Task:
+    """Point-to-point task: start q0, q̇0 and constant set-point q_d, each [n]."""
+
+    q0: np.ndarray
+    qd: np.ndarray
+    dq0: np.ndarray | None = None
+
+    def __post_init__(self):
+        q0 = np.asarray(self.q0, dtype=np.float64).reshape(-1)
+        n = q0.shape[0]
+        object.__setattr__(self, "q0", _vector("q0", self.q0, n))
+        object.__setattr__(self, "qd", _vector("qd", self.qd, n))
+        dq0 = np.zeros(n) if self.dq0 is None else self.dq0
+        object.__setattr__(self, "dq0", _vector("dq0", dq0, n))
+
+    @property
+    def n(self) -> int:
+        return self.q0.shape[0]
+
+
+@dataclasses.dataclass(frozen=True)
+class SolverOptions:
+    """Tolerances of the synthesis (the paper's Section 6.1 values by default)."""
+
+    newton_tol: float = 1e-4
+    bisection_tol: float = 1e-3
+    max_newton_iterations: int = 50
+    max_bisection_steps: int = 60
+
+    def __post_init__(self):
+        for name in ("newton_tol", "bisection_tol"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v < 1):
+                raise ValueError(f"{name} must be a number in (0, 1), got {v!r}")
+        for name in ("max_newton_iterations", "max_bisection_steps"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Problem:
+    """Everything the pipeline needs, validated once.
+
+    Attributes:
+        robot: the manipulator.  task: q0, q̇0, q_d.  faults: F_p, F_v.  gains: initial gains.
+        horizon: t_f, N.  weights: Q, R (identity = the paper's).  scheme: 'ab4' or 'rk4'.
+        solver: tolerances.
+    """
+
+    robot: Robot
+    task: Task
+    gains: Gains
+    faults: FaultModel | None = None
+    horizon: Horizon = dataclasses.field(default_factory=Horizon)
+    weights: Weights | None = None
+    scheme_name: str = "ab4"
+    solver: SolverOptions = dataclasses.field(default_factory=SolverOptions)
+
+    def __post_init__(self):
+        n = self.robot.n
+        if self.task.n != n:
+            raise ValueError(f"q0 must have {n} entries (the robot has {n} joints), got {self.task.n}")
+        if self.gains.n != n:
+            raise ValueError(f"K_P, K_D, K_I must have {n} entries each, got {self.gains.n}")
+        if self.faults is None:
+            object.__setattr__(self, "faults", FaultModel.from_spec(n))
+        if self.weights is None:
+            object.__setattr__(self, "weights", Weights.identity(n))
+        if self.weights.Q.shape != (n, n):
+            raise ValueError(f"Q and R must be {n}×{n}, got {self.weights.Q.shape}")
+        make_scheme(self.scheme_name, self.loop, self.horizon.tau)  # validates the name
+
+    @property
+    def n(self) -> int:
+        return self.robot.n
+
+    @cached_property
+    def loop(self) -> ClosedLoop:
+        """The closed loop f(x, k, φ) of (13)–(16)."""
+        return ClosedLoop(self.robot, self.task.qd, self.faults)
+
+    @cached_property
+    def scheme(self):
+        """The discretisation (AB4 with RK4 start-up by default) with τ = t_f/N."""
+        return make_scheme(self.scheme_name, self.loop, self.horizon.tau)
+
+    @property
+    def x0(self) -> np.ndarray:
+        """x0 = [q0 − q_d; q̇0; 0], [3n]."""
+        return self.loop.initial_state(self.task.q0, self.task.dq0)
+
+    @property
+    def k0(self) -> np.ndarray:
+        """Initial gains as k = [K_P; K_D; K_I], [3n]."""
+        return self.gains.vector()
+
+    def check_stability(self, k=None) -> dict[str, np.ndarray]:
+        """Raise UnstableStepError unless the linearised loop is stable under the scheme.
+
+        Linearised at the initial state and at the set-point, with gains k (default: initial).
+        Returns the eigenvalues at both points.
+        """
+        k = self.k0 if k is None else np.asarray(k, dtype=np.float64)
+        points = {"initial state": self.x0, "set-point": np.zeros(self.loop.n_x)}
+        return check_step(self.scheme, k, points, self.horizon.t_f)
+
+    def replace(self, **changes) -> "Problem":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
