@@ -89,12 +89,12 @@ def stage_cost(loop, weights: Weights, x, k, phi, mu):
     return q_hat @ (Q @ q_hat) + u @ (R @ u) - mu * (phi @ phi)
 
 
-@partial(jax.jit, static_argnums=(0, 1))
+@partial(jax.jit, static_argnums=1)
 def objective(scheme, weights: Weights, x0, k, phi, mu):
     """J(k, φ; μ) = τ Σ_{i<N} F_i, eq. (55), on the scheme's discrete trajectory.
 
     Args:
-        scheme: ``AB4``/``RK4`` step map (static).  weights: Q, R (static).
+        scheme: ``AB4``/``RK4`` step map.  weights: Q, R (static).
         x0: [3n] initial state.  k: [3n] gains.  phi: [N, n_phi] faults.  mu: L2-gain weight.
     Returns:
         Scalar J.
@@ -106,7 +106,7 @@ def objective(scheme, weights: Weights, x0, k, phi, mu):
     return scheme.tau * jnp.sum(F)
 
 
-@partial(jax.jit, static_argnums=(0, 1))
+@partial(jax.jit, static_argnums=1)
 def objective_and_gradient(scheme, weights: Weights, x0, k, phi, mu):
     """(J, ∇_k J [3n], ∇_φ J [N, n_phi]) by JAX reverse-mode autodiff — the reference gradient."""
     J, (g_k, g_phi) = jax.value_and_grad(objective, argnums=(3, 4))(scheme, weights, x0, k, phi, mu)

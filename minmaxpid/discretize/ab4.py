@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from .._jax import jnp
+from .._jax import jax, jnp
 from ..loop.closed_loop import ClosedLoop
 from .rk4 import rk4_step
 
@@ -70,3 +70,7 @@ class AB4:
         b0, b1, b2, b3 = AB4_WEIGHTS
         x_next = x + self.tau * (b0 * f0 + b1 * f1 + b2 * f2 + b3 * f3)
         return jnp.concatenate([x_next, f0, f1, f2])
+
+
+# τ is data (traced), the loop is static: one compilation serves every N of a problem.
+jax.tree_util.register_dataclass(AB4, data_fields=["tau"], meta_fields=["loop"])

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from .._jax import jnp
+from .._jax import jax, jnp
 from ..loop.closed_loop import ClosedLoop
 
 
@@ -61,3 +61,7 @@ class RK4:
         return rk4_step(self.loop.rhs, s, k, phi, self.tau)
 
     startup_step = step
+
+
+# τ is data (traced), the loop is static: one compilation serves every N of a problem.
+jax.tree_util.register_dataclass(RK4, data_fields=["tau"], meta_fields=["loop"])

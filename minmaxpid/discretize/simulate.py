@@ -8,8 +8,6 @@ Every scheme offers ``initial``, ``startup_step`` (stages < ``n_startup``), ``st
 from __future__ import annotations
 
 import dataclasses
-from functools import partial
-
 import numpy as np
 
 from .._jax import jax, jnp
@@ -23,32 +21,33 @@ def _check_phi(scheme, phi) -> None:
                          f"got N = {phi.shape[0]}")
 
 
-@partial(jax.jit, static_argnums=0)
+@jax.jit
 def rollout(scheme, x0, k, phi):
     """Extended states ŝ_0 … ŝ_N under gains k and faults φ.
 
     Args:
-        scheme: an ``AB4`` or ``RK4`` step map (static; compiled once per scheme object).
+        scheme: an ``AB4`` or ``RK4`` step map (a pytree: τ traced, the loop static).
         x0: [3n] initial state.  k: [3n] gains.  phi: [N, n_phi] faults.
     Returns:
         [N+1, n_s] extended states.
     """
     _check_phi(scheme, phi)
-    s = scheme.initial(x0)
-    states = [s]
-    for i in range(scheme.n_startup):
-        s = scheme.startup_step(s, k, phi[i])
-        states.append(s)
+    s0 = scheme.initial(x0)
 
-    def body(s, phi_i):
-        s_next = scheme.step(s, k, phi_i)
-        return s_next, s_next
+    def scan_with(step):
+        def body(s, phi_i):
+            s_next = step(s, k, phi_i)
+            return s_next, s_next
+        return body
 
-    _, rest = jax.lax.scan(body, s, phi[scheme.n_startup:])
-    return jnp.concatenate([jnp.stack(states), rest])
+    # Two scans (start-up, then the main scheme) keep the compiled program small.
+    m = scheme.n_startup
+    s, head = jax.lax.scan(scan_with(scheme.startup_step), s0, phi[:m])
+    _, tail = jax.lax.scan(scan_with(scheme.step), s, phi[m:])
+    return jnp.concatenate([s0[None], head, tail])
 
 
-@partial(jax.jit, static_argnums=0)
+@jax.jit
 def _signals(scheme, x0, k, phi):
     s = rollout(scheme, x0, k, phi)
     x = scheme.state(s)
