@@ -1,0 +1,225 @@
+"""Command line: ``minmaxpid <command> ...`` (also ``python -m minmaxpid``).
+
+    minmaxpid simulate CONFIG --out DIR [--N N] [--t-f T]
+
+``simulate`` loads and validates a problem file (see :mod:`minmaxpid.config`), checks the
+discrete loop's stability for the initial gains, simulates it with φ = 0, evaluates the objective
+J(k0, φ = 0; μ) of eq. (55) (μ multiplies ‖φ‖², so it plays no role at φ = 0) and writes
+summary.json, trajectory.csv and three figures into DIR (see :mod:`minmaxpid.report.outputs`).
+
+Exit codes: 0 success; 2 invalid input (bad config, unstable step, bad arguments, unwritable
+output): one ``minmaxpid: error: ...`` line on stderr, no traceback, no output files; anything
+else is a bug and keeps its traceback (exit 1). Progress goes to stderr, the result to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+PROG = "minmaxpid"
+_SETTLING_BAND = 0.02  # settling band: 2 % of each joint's initial error
+
+
+def _version() -> str:
+    package = sys.modules.get("minmaxpid")
+    if getattr(package, "__version__", None):
+        return str(package.__version__)
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("minmaxpid")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def _progress(message: str) -> None:
+    print(f"{PROG}: {message}", file=sys.stderr, flush=True)
+
+
+def settling_times(t: np.ndarray, q_hat: np.ndarray, band: float = _SETTLING_BAND) -> list:
+    """Per joint, the first t_i after which |q̂_j| stays within band·|q̂_j(0)| to the end.
+
+    Args: t [N+1] s, q_hat [N+1, n]. Returns a list of n floats (s), None where the joint has
+    not settled by t_N or has no initial error (a band of zero width is not a criterion).
+    """
+    result = []
+    for j in range(q_hat.shape[1]):
+        width = band * abs(q_hat[0, j])
+        outside = np.nonzero(~(np.abs(q_hat[:, j]) <= width))[0]  # NaN counts as outside
+        if width == 0.0 or (outside.size and outside[-1] == len(t) - 1):
+            result.append(None)
+        else:
+            result.append(float(t[outside[-1] + 1]) if outside.size else float(t[0]))
+    return result
+
+
+def _eigen_list(lams) -> list[dict[str, float]]:
+    """Eigenvalues sorted slowest first (largest real part), as {re, im} (1/s)."""
+    return [{"re": float(l.real), "im": float(l.imag)}
+            for l in sorted(np.asarray(lams), key=lambda l: (-l.real, -abs(l.imag)))]
+
+
+def _fmt_vec(values, units: Sequence[str] | None = None, spec: str = ".4g") -> str:
+    parts = []
+    for j, v in enumerate(values):
+        text = "n/a" if v is None or not math.isfinite(v) else format(v, spec)
+        parts.append(f"{text} {units[j]}" if units and v is not None else text)
+    return "(" + ", ".join(parts) + ")"
+
+
+def _apply_horizon_overrides(problem, args):
+    """A copy of ``problem`` with --N/--t-f applied (validated, errors naming the flag)."""
+    from .problem import Horizon
+
+    if args.N is None and args.t_f is None:
+        return problem
+    flags = " ".join(f for f in (f"--N {args.N}" if args.N is not None else "",
+                                 f"--t-f {args.t_f}" if args.t_f is not None else "") if f)
+    try:
+        horizon = Horizon(t_f=problem.horizon.t_f if args.t_f is None else args.t_f,
+                          N=problem.horizon.N if args.N is None else args.N)
+    except (ValueError, TypeError) as err:
+        raise ValueError(f"{flags}: {err}") from None
+    return problem.replace(horizon=horizon)
+
+
+def _summary_paragraph(problem, summary: dict[str, Any], out_dir: Path) -> str:
+    units = ["rad" if kind == "revolute" else "m" for kind in problem.robot.joint_types]
+    efforts = ["N·m" if kind == "revolute" else "N" for kind in problem.robot.joint_types]
+    g = summary["gains"]
+    settled = ", ".join(f"joint {j + 1} " + ("not settled" if ts is None else f"{ts:.3g} s")
+                        for j, ts in enumerate(summary["settling_time"]))
+    slow = summary["eigenvalues"][0]
+    pole = f"{slow['re']:.3g}" + (f" ± {abs(slow['im']):.3g}j" if slow["im"] else "")
+    return (
+        f"{summary['robot']['model']} ({summary['robot']['n']} joints), {summary['scheme']} with "
+        f"N = {summary['N']} steps of τ = {summary['tau'] * 1e3:.4g} ms over t_f = "
+        f"{summary['t_f']:g} s, initial gains K_P = {_fmt_vec(g['K_P'], spec='g')}, K_D = "
+        f"{_fmt_vec(g['K_D'], spec='g')}, K_I = {_fmt_vec(g['K_I'], spec='g')}, no faults: "
+        f"J(k0, φ = 0) = {summary['J']:.6g} (position part {summary['J_terms']['position']:.4g}, "
+        f"control part {summary['J_terms']['control']:.4g}; μ plays no role at φ = 0). "
+        f"Final error q̂(t_f) = {_fmt_vec(summary['final_error'], units)}, norm "
+        f"{summary['final_error_norm']:.3g}; settling (2 % band): {settled}; peak |τ| = "
+        f"{_fmt_vec(summary['max_abs_torque'], efforts)}; slowest pole at the set-point "
+        f"{pole} 1/s. Results in {out_dir}/.")
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """``minmaxpid simulate``: see the module docstring."""
+    t_start = time.perf_counter()
+    out_dir = Path(args.out)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise NotADirectoryError(f"--out {out_dir}: exists and is not a directory")
+
+    # Heavy imports (JAX, matplotlib) only once a command runs: `--help` stays instant.
+    from .config import load_problem
+    from .discretize import simulate
+    from .objective import objective
+    from .report.outputs import write_simulation
+
+    problem = _apply_horizon_overrides(load_problem(args.config), args)
+    h = problem.horizon
+    _progress(f"loaded {args.config}: {problem.robot.name}, n = {problem.n}, "
+              f"{problem.scheme_name}, t_f = {h.t_f:g} s, N = {h.N} (τ = {h.tau:.4g} s)")
+    t0 = time.perf_counter()
+    try:
+        eigs = problem.check_stability()
+    except ValueError as err:  # UnstableStepError: say which file and horizon it was
+        raise type(err)(f"{args.config} (t_f = {h.t_f:g} s, N = {h.N}): {err}") from None
+    check_s = time.perf_counter() - t0
+
+    _progress("simulating the closed loop with the initial gains and φ = 0")
+    t0 = time.perf_counter()
+    traj = simulate(problem.scheme, problem.x0, problem.k0, n_steps=h.N)
+    simulate_s = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    phi0 = np.zeros((h.N, problem.loop.n_phi))
+    J = float(objective(problem.scheme, problem.weights, problem.x0, problem.k0, phi0, 0.0))
+    objective_s = time.perf_counter() - t0
+    # The two parts of (55) from the trajectory (left-rectangle sum over i < N).
+    q_hat, u = traj.q_hat[:-1], traj.u[:-1]
+    J_terms = {"position": h.tau * float(np.einsum("ij,jk,ik->", q_hat, problem.weights.Q, q_hat)),
+               "control": h.tau * float(np.einsum("ij,jk,ik->", u, problem.weights.R, u))}
+
+    # Smallest Re(τλ) over both linearisation points (AB4 needs > −0.3 on the real axis).
+    tau_lams = h.tau * np.concatenate([eigs["set-point"], eigs["initial state"]])
+    robot = problem.robot
+    summary = {
+        "J": J,
+        "J_terms": J_terms,
+        "mu": 0.0,
+        "J_note": "J(k0, phi = 0; mu) of eq. (55); mu multiplies ||phi||^2, so at phi = 0 "
+                  "the value is the same for every mu",
+        "gains": problem.gains.as_dict(),
+        "t_f": h.t_f, "N": h.N, "tau": h.tau, "scheme": problem.scheme_name,
+        "robot": {"model": robot.name, "n": robot.n, "joint_types": list(robot.joint_types),
+                  "parameters": robot.parameters()},
+        "task": {"q0": problem.task.q0, "qd": problem.task.qd, "dq0": problem.task.dq0},
+        "faults": {"F_p": problem.faults.F_p, "F_v": problem.faults.F_v},
+        "weights": {"Q": problem.weights.Q, "R": problem.weights.R},
+        "final_error": traj.q_hat[-1],
+        "final_error_norm": float(np.linalg.norm(traj.q_hat[-1])),
+        "max_abs_torque": np.abs(traj.tau).max(axis=0),
+        "max_abs_u": np.abs(traj.u).max(axis=0),
+        "settling_band": _SETTLING_BAND,
+        "settling_time": settling_times(traj.t, traj.q_hat),
+        "eigenvalues": _eigen_list(eigs["set-point"]),
+        "eigenvalues_initial_state": _eigen_list(eigs["initial state"]),
+        "min_real_tau_lambda": float(tau_lams.real.min()),
+        "config": str(args.config),
+        "minmaxpid_version": _version(),
+        "timing": {"check_s": check_s, "simulate_s": simulate_s, "objective_s": objective_s,
+                   # up to the writing of the files, which cannot time themselves
+                   "total_s": time.perf_counter() - t_start},
+    }
+    _progress(f"writing {out_dir}/")
+    write_simulation(out_dir, problem, traj, summary)
+    if not np.all(np.isfinite(traj.x)):
+        _progress("warning: the trajectory has NaN/inf values (see non_finite in summary.json)")
+    print(_summary_paragraph(problem, {**summary, "final_error": traj.q_hat[-1].tolist(),
+                                       "max_abs_torque": summary["max_abs_torque"].tolist()},
+                             out_dir))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog=PROG, description="Min-max tuning of decentralised PID gains of robot manipulators "
+                               "against worst-case sensor faults.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sim = sub.add_parser(
+        "simulate", help="simulate the closed loop with the config's gains and no faults",
+        description="Load CONFIG, check the discrete loop's stability, simulate with the initial "
+                    "gains and phi = 0, evaluate J(k0, phi = 0) (eq. 55) and write summary.json, "
+                    "trajectory.csv, positions.png, errors.png and torques.png into DIR.")
+    sim.add_argument("config", metavar="CONFIG",
+                     help="TOML problem file (e.g. examples/paper.toml)")
+    sim.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    sim.add_argument("--N", metavar="N", type=int, default=None,
+                     help="number of steps, overrides [horizon] N")
+    sim.add_argument("--t-f", metavar="T", dest="t_f", type=float, default=None,
+                     help="final time in s, overrides [horizon] t_f")
+    sim.set_defaults(func=cmd_simulate)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status (0 ok, 2 invalid input)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_:  # argparse's own usage errors (2) and --help (0)
+        return exit_.code if isinstance(exit_.code, int) else 2
+    try:
+        return args.func(args)
+    except (ValueError, TypeError, OSError) as err:
+        # ConfigError and UnstableStepError are ValueErrors; FileNotFoundError is an OSError.
+        print(f"{PROG}: error: {err}", file=sys.stderr)
+        return 2

@@ -1,0 +1,307 @@
+"""Problem files: a TOML document -> a validated :class:`~minmaxpid.problem.Problem`.
+
+Schema (tables and keys; ``*`` = required; every other key has the default shown)::
+
+    [robot]       model*  (str)                      make_robot's model name
+    [robot.parameters]    (table of numbers)         model-specific, passed to make_robot
+    [task]        q0*, qd* ([n] rad or m), dq0 ([n], 0)
+    [faults]      F_p, F_v (number s = s·I, or a matrix [n, s] as a list of rows; 1.0)
+    [gains]*      K_P*, K_D*, K_I* ([n] positive diagonals)
+    [horizon]     t_f (s, 2.0), N (int ≥ 4, 2000), scheme ("ab4" | "rk4", "ab4")
+    [weights]     Q, R (number, [n] diagonal or [n, n] matrix; 1.0 = the paper's identity)
+    [solver]      newton_tol (1e-4), bisection_tol (1e-3), max_newton_iterations (50),
+                  max_bisection_steps (60)
+
+Numbers may be written as strings in a tiny, safe expression language: numeric literals, the
+name ``pi``, unary ± and the operators + − * / (``"pi/2"``, ``"-pi/4"``, ``"2*pi/3"``,
+``"1e-3"``). It is evaluated from the ``ast`` tree, never with ``eval``.
+
+Every error is a :class:`ConfigError` whose message starts with the file name and names the
+table, the key and the offending value. The loader is pure: it builds and validates objects, it
+never simulates or compiles anything.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+import operator
+import os
+import tomllib
+from collections.abc import Mapping
+from typing import Any
+
+from .discretize import SCHEMES
+from .loop import FaultModel, Gains
+from .objective import Weights
+from .problem import Horizon, Problem, SolverOptions, Task
+from .robots import make_robot
+
+__all__ = ["ConfigError", "load_problem", "parse_number", "problem_from_dict"]
+
+# Valid keys per table; a key is required when its default is _REQUIRED.
+_REQUIRED = object()
+_SCHEMA: dict[str, dict[str, Any]] = {
+    "robot": {"model": _REQUIRED, "parameters": None},
+    "task": {"q0": _REQUIRED, "qd": _REQUIRED, "dq0": None},
+    "faults": {"F_p": 1.0, "F_v": 1.0},
+    "gains": {"K_P": _REQUIRED, "K_D": _REQUIRED, "K_I": _REQUIRED},
+    "horizon": {"t_f": 2.0, "N": 2000, "scheme": "ab4"},
+    "weights": {"Q": 1.0, "R": 1.0},
+    "solver": {"newton_tol": 1e-4, "bisection_tol": 1e-3, "max_newton_iterations": 50,
+               "max_bisection_steps": 60},
+}
+_REQUIRED_TABLES = ("robot", "task", "gains")
+# Longest expression string accepted: keeps the evaluator's work trivially bounded.
+_MAX_EXPRESSION = 200
+
+
+class ConfigError(ValueError):
+    """A problem file (or dict) is invalid; the message names file, [table] key and value."""
+
+
+# ---------------------------------------------------------------------------- number parsing
+_BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
+           ast.Div: operator.truediv}
+_UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg}
+_OPERATOR_NAMES = {ast.Pow: "**", ast.FloorDiv: "//", ast.Mod: "%", ast.MatMult: "@",
+                   ast.BitAnd: "&", ast.BitOr: "|", ast.BitXor: "^", ast.LShift: "<<",
+                   ast.RShift: ">>", ast.Invert: "~", ast.Not: "not"}
+
+
+def _eval_node(node: ast.AST) -> float:
+    if isinstance(node, ast.Expression):
+        return _eval_node(node.body)
+    if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+        return node.value
+    if isinstance(node, ast.Name) and node.id == "pi":
+        return math.pi
+    if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
+        return _UNARY[type(node.op)](_eval_node(node.operand))
+    if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+        return _BINARY[type(node.op)](_eval_node(node.left), _eval_node(node.right))
+    if isinstance(node, (ast.BinOp, ast.UnaryOp)):
+        what = f"the operator {_OPERATOR_NAMES.get(type(node.op), type(node.op).__name__)}"
+    else:
+        what = {ast.Name: f"the name {getattr(node, 'id', '')!r}", ast.Call: "a function call",
+                ast.Attribute: "an attribute", ast.Constant: "a non-numeric literal"}.get(
+                    type(node), f"the construct {type(node).__name__}")
+    raise ValueError(f"{what} is not allowed")
+
+
+def parse_number(text: str) -> float:
+    """Evaluate a tiny arithmetic expression: literals, ``pi``, unary ±, + − * /.
+
+    Raises ValueError (with the reason, not the key: callers add that) for anything else,
+    for a division by zero and for a result that is not a finite number.
+    """
+    if len(text) > _MAX_EXPRESSION:
+        raise ValueError(f"an expression may have at most {_MAX_EXPRESSION} characters")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError:
+        raise ValueError("it is not a number or an arithmetic expression") from None
+    try:
+        value = float(_eval_node(tree))
+    except ZeroDivisionError:
+        raise ValueError("it divides by zero") from None
+    except OverflowError:
+        raise ValueError("it overflows a float") from None
+    if not math.isfinite(value):
+        raise ValueError(f"it evaluates to {value}")
+    return value
+
+
+# ---------------------------------------------------------------------------- the builder
+class _Builder:
+    """Reads one document; every error goes through :meth:`fail` so it is worded alike."""
+
+    def __init__(self, data: Mapping[str, Any], source: str):
+        self.data = data
+        self.source = source
+
+    def fail(self, where: str, message: str) -> ConfigError:
+        return ConfigError(f"{self.source}: {where} {message}" if where else
+                           f"{self.source}: {message}")
+
+    # -- structure --------------------------------------------------------------------------
+    def check_structure(self) -> None:
+        valid_tables = ", ".join(sorted(_SCHEMA))
+        for name, value in self.data.items():
+            if name not in _SCHEMA:
+                what = (f"table [{name}]" if isinstance(value, Mapping)
+                        else f"top-level key {name!r}")
+                raise self.fail("", f"unknown {what}; valid tables: {valid_tables}")
+            if not isinstance(value, Mapping):
+                raise self.fail(f"[{name}]", f"must be a table, got {value!r}")
+            valid_keys = _SCHEMA[name]
+            for key in value:
+                if key not in valid_keys:
+                    raise self.fail(f"[{name}]", f"unknown key {key!r}; valid keys: "
+                                    f"{', '.join(sorted(valid_keys))}")
+        for name in _REQUIRED_TABLES:
+            if name not in self.data:
+                raise self.fail(f"[{name}]", "table is missing (required)")
+
+    def get(self, table: str, key: str) -> Any:
+        value = self.data.get(table, {}).get(key, _SCHEMA[table][key])
+        if value is _REQUIRED:
+            raise self.fail(f"[{table}]", f"missing required key {key!r}")
+        return value
+
+    # -- values -----------------------------------------------------------------------------
+    def number(self, where: str, label: str, value: Any) -> float:
+        """A finite float from a TOML number or an expression string."""
+        if isinstance(value, bool):
+            raise self.fail(where, f"{label} must be a number, got {value!r}")
+        if isinstance(value, (int, float)):
+            if not math.isfinite(value):
+                raise self.fail(where, f"{label} must be a finite number, got {value!r}")
+            return float(value)
+        if isinstance(value, str):
+            try:
+                return parse_number(value)
+            except ValueError as err:
+                raise self.fail(where, f"{label} = {value!r} is not a valid number ({err}; "
+                                f"allowed: numbers, pi, unary +/-, + - * /)") from None
+        raise self.fail(where, f"{label} must be a number, got {value!r}")
+
+    def numeric(self, where: str, label: str, value: Any) -> Any:
+        """Numbers, expression strings or (nested) lists of them -> floats / lists of floats."""
+        if isinstance(value, list):
+            return [self.numeric(where, f"{label}[{i}]", v) for i, v in enumerate(value)]
+        return self.number(where, label, value)
+
+    def vector(self, where: str, key: str, value: Any, n: int, what: str) -> list[float]:
+        """A list of exactly n numbers (one per joint)."""
+        if not isinstance(value, list) or any(isinstance(v, list) for v in value):
+            raise self.fail(where, f"{key} must be a list of {n} numbers ({what}), got {value!r}")
+        values = self.numeric(where, key, value)
+        if len(values) != n:
+            raise self.fail(where, f"{key} must have {n} entries ({what}; the robot has {n} "
+                            f"joints), got {len(values)}: {value!r}")
+        return values
+
+    def wrap(self, where: str, build, *args, **kwargs):
+        """Call a core constructor; its ValueError/TypeError (which names the parameter) is
+        re-raised as a ConfigError that also names the file and the table."""
+        try:
+            return build(*args, **kwargs)
+        except ConfigError:
+            raise
+        except (ValueError, TypeError) as err:
+            raise self.fail(where, str(err)) from None
+
+    # -- tables -----------------------------------------------------------------------------
+    def robot(self):
+        model = self.get("robot", "model")
+        if not isinstance(model, str):
+            raise self.fail("[robot]", f"model must be a string naming the robot model, "
+                            f"got {model!r}")
+        # Build the default robot first, so an unknown model is blamed on [robot] and a bad
+        # parameter on [robot.parameters].
+        self.wrap("[robot] model:", make_robot, model, None)
+        params = self.get("robot", "parameters")
+        if params is None:
+            return make_robot(model, None)
+        if not isinstance(params, Mapping):
+            raise self.fail("[robot]", f"parameters must be a table, got {params!r}")
+        values = {key: self.number("[robot.parameters]", key, v) for key, v in params.items()}
+        return self.wrap("[robot.parameters]", make_robot, model, values)
+
+    def task(self, n: int) -> Task:
+        where = "[task]"
+        q0 = self.vector(where, "q0", self.get("task", "q0"), n, "initial joint positions")
+        qd = self.vector(where, "qd", self.get("task", "qd"), n, "desired joint positions")
+        dq0 = self.get("task", "dq0")
+        if dq0 is not None:
+            dq0 = self.vector(where, "dq0", dq0, n, "initial joint velocities")
+        return self.wrap(where, Task, q0, qd, dq0)
+
+    def faults(self, n: int) -> FaultModel:
+        where = "[faults]"
+        F_p = self.numeric(where, "F_p", self.get("faults", "F_p"))
+        F_v = self.numeric(where, "F_v", self.get("faults", "F_v"))
+        return self.wrap(where, FaultModel.from_spec, n, F_p, F_v)
+
+    def gains(self, n: int) -> Gains:
+        where = "[gains]"
+        diag = {key: self.vector(where, key, self.get("gains", key), n, "diagonal, one per joint")
+                for key in ("K_P", "K_D", "K_I")}
+        return self.wrap(where, Gains, **diag)
+
+    def horizon(self) -> tuple[Horizon, str]:
+        where = "[horizon]"
+        t_f = self.number(where, "t_f", self.get("horizon", "t_f"))
+        horizon = self.wrap(where, Horizon, t_f=t_f, N=self.get("horizon", "N"))
+        scheme = self.get("horizon", "scheme")
+        if scheme not in SCHEMES:
+            raise self.fail(where, f"scheme must be one of {sorted(SCHEMES)}, got {scheme!r}")
+        return horizon, scheme
+
+    def weights(self, n: int) -> Weights:
+        where = "[weights]"
+        Q = self.numeric(where, "Q", self.get("weights", "Q"))
+        R = self.numeric(where, "R", self.get("weights", "R"))
+        return self.wrap(where, Weights.from_spec, n, Q, R)
+
+    def solver(self) -> SolverOptions:
+        where = "[solver]"
+        values = {}
+        for key in _SCHEMA["solver"]:
+            value = self.get("solver", key)
+            # Tolerances may be expressions ("1e-4"); iteration counts must be TOML integers.
+            values[key] = self.number(where, key, value) if key.endswith("_tol") else value
+        return self.wrap(where, SolverOptions, **values)
+
+    def build(self) -> Problem:
+        if not isinstance(self.data, Mapping):
+            raise self.fail("", f"the document must be a table of tables, got {self.data!r}")
+        self.check_structure()
+        robot = self.robot()
+        n = robot.n
+        task = self.task(n)
+        faults = self.faults(n)
+        gains = self.gains(n)
+        horizon, scheme = self.horizon()
+        weights = self.weights(n)
+        solver = self.solver()
+        return self.wrap("", Problem, robot=robot, task=task, gains=gains, faults=faults,
+                         horizon=horizon, weights=weights, scheme_name=scheme, solver=solver)
+
+
+def problem_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Problem:
+    """Build a validated Problem from a parsed document (tables as dicts).
+
+    Args:
+        data: the tables of the module docstring's schema.
+        source: what error messages start with (the file name).
+    Raises:
+        ConfigError: naming [table] key and the value, for any invalid or unknown entry.
+    """
+    return _Builder(data, source).build()
+
+
+def load_problem(path: str | os.PathLike) -> Problem:
+    """Read a TOML problem file and return its validated Problem (no simulation).
+
+    Raises:
+        ConfigError: the file is missing or unreadable, is not valid TOML (message with the
+        line and column), or breaks the schema (message names [table] key and value).
+    """
+    source = os.fspath(path)
+    try:
+        with open(source, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"config file not found: {source}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{source}: is a directory, not a config file") from None
+    except OSError as err:
+        raise ConfigError(f"{source}: cannot read the config file ({err.strerror})") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{source}: invalid TOML: {err}") from None
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"{source}: invalid TOML: not UTF-8 text ({err.reason} at byte "
+                          f"{err.start})") from None
+    return problem_from_dict(data, source=source)

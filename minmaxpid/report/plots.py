@@ -1,0 +1,195 @@
+"""Figures of a closed-loop response, in the layout of the paper's Figures 4–7.
+
+    plot_positions(traj, path)   q_j(t) with the set-point q_dj dashed        (Figure 4)
+    plot_errors(traj, path)      position errors q̂_j(t) = q_j − q_dj          (Figure 5)
+    plot_torques(traj, path)     applied torque/force τ_j(t) = u_j + g_j(q)   (Figure 6)
+    plot_faults(traj, path)      fault channels φ_p, φ_v (piecewise constant) (Figure 7)
+
+One panel per joint (per channel for the faults), stacked over a shared time axis. Units follow
+the joint type: rad and N·m for a revolute joint, m and N for a prismatic one. The figures are
+:class:`matplotlib.figure.Figure` objects drawn on an Agg canvas, so nothing touches pyplot's
+global state or needs a display. Every function saves the figure to ``path`` and returns it.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from ..robots.base import PRISMATIC, REVOLUTE
+
+if TYPE_CHECKING:
+    from ..discretize import Trajectory
+
+__all__ = ["plot_errors", "plot_faults", "plot_positions", "plot_torques"]
+
+DPI = 150
+_PANEL_SIZE = (7.0, 2.1)  # width, height per panel (inches)
+_LINE = dict(color="#1f4e9a", linewidth=1.6)
+_REFERENCE = dict(color="#c0392b", linewidth=1.3, linestyle="--")
+_UNITS = {  # joint type -> (position, velocity, effort) units
+    REVOLUTE: ("rad", "rad/s", "N·m"),
+    PRISMATIC: ("m", "m/s", "N"),
+}
+
+
+def _units(joint_types: Sequence[str] | None, n: int, which: int) -> list[str]:
+    """Unit of quantity ``which`` (0 position, 1 velocity, 2 effort) for each of n joints."""
+    if joint_types is None:
+        generic = ("rad or m", "rad/s or m/s", "N·m or N")[which]
+        return [generic] * n
+    if len(joint_types) != n:
+        raise ValueError(f"joint_types must have {n} entries, got {len(joint_types)}")
+    for kind in joint_types:
+        if kind not in _UNITS:
+            raise ValueError(f"joint_types entries must be one of {sorted(_UNITS)}, got {kind!r}")
+    return [_UNITS[kind][which] for kind in joint_types]
+
+
+def _joint_label(j: int, joint_types: Sequence[str] | None) -> str:
+    kind = f" ({joint_types[j]})" if joint_types is not None else ""
+    return f"Joint {j + 1}{kind}"
+
+
+def _figure(rows: int, cols: int = 1, title: str = "") -> tuple[Figure, np.ndarray]:
+    fig = Figure(figsize=(_PANEL_SIZE[0] * (1.0 if cols == 1 else 0.8 * cols),
+                          0.9 + _PANEL_SIZE[1] * rows), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)  # an explicit canvas: no pyplot, no global backend switch
+    axes = np.atleast_2d(fig.subplots(rows, cols, sharex=True, squeeze=False))
+    if title:
+        fig.suptitle(title, fontsize=12, fontweight="bold")
+    for ax in axes.flat:
+        ax.grid(True, which="major", alpha=0.35, linewidth=0.6)
+        ax.tick_params(labelsize=8.5)
+        ax.margins(x=0.0)
+    return fig, axes
+
+
+def _finish(fig: Figure, axes: np.ndarray, path: str | os.PathLike) -> Figure:
+    for column in axes.T:
+        visible = [ax for ax in column if ax.get_visible()]
+        if visible:  # the lowest visible panel of each column carries the time axis
+            visible[-1].xaxis.set_tick_params(labelbottom=True)
+            visible[-1].set_xlabel("time t (s)", fontsize=9.5)
+    fig.align_ylabels()
+    fig.savefig(os.fspath(path), dpi=DPI)
+    return fig
+
+
+def plot_positions(traj: "Trajectory", path: str | os.PathLike, *,
+                   joint_types: Sequence[str] | None = None,
+                   title: str = "Joint positions") -> Figure:
+    """q_j(t) (solid) and the set-point q_dj (dashed), one panel per joint (paper's Figure 4).
+
+    Args:
+        traj: a :class:`~minmaxpid.discretize.Trajectory` (t [N+1], q [N+1, n], q_d [n]).
+        path: where to save the PNG.
+        joint_types: 'revolute'/'prismatic' per joint, for the units (rad or m).
+    """
+    n = traj.n
+    units = _units(joint_types, n, 0)
+    fig, axes = _figure(n, title=title)
+    q = traj.q
+    for j, ax in enumerate(axes[:, 0]):
+        ax.plot(traj.t, q[:, j], label=f"$q_{{{j + 1}}}$", **_LINE)
+        ax.axhline(traj.q_d[j], label=f"$q_{{d{j + 1}}}$ = {traj.q_d[j]:.4g} {units[j]}",
+                   **_REFERENCE)
+        ax.set_ylabel(f"$q_{{{j + 1}}}$ ({units[j]})", fontsize=9.5)
+        ax.set_title(_joint_label(j, joint_types), fontsize=9.5, loc="left")
+        ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
+    return _finish(fig, axes, path)
+
+
+def plot_errors(traj: "Trajectory", path: str | os.PathLike, *,
+                joint_types: Sequence[str] | None = None,
+                title: str = "Position errors") -> Figure:
+    """Position errors q̂_j(t) = q_j(t) − q_dj, one panel per joint (paper's Figure 5).
+
+    A shaded band marks ±2 % of the initial error (the settling band of the summary).
+    """
+    n = traj.n
+    units = _units(joint_types, n, 0)
+    fig, axes = _figure(n, title=title)
+    q_hat = traj.q_hat
+    for j, ax in enumerate(axes[:, 0]):
+        band = 0.02 * abs(q_hat[0, j])
+        if band > 0.0:
+            ax.axhspan(-band, band, color="#27ae60", alpha=0.15, linewidth=0,
+                       label="±2 % of the initial error")
+        ax.axhline(0.0, color="0.3", linewidth=0.8)
+        ax.plot(traj.t, q_hat[:, j], label=f"$\\hat q_{{{j + 1}}}$", **_LINE)
+        ax.set_ylabel(f"$\\hat q_{{{j + 1}}}$ ({units[j]})", fontsize=9.5)
+        ax.set_title(f"{_joint_label(j, joint_types)}: final error {q_hat[-1, j]:.3g} {units[j]}",
+                     fontsize=9.5, loc="left")
+        ax.legend(loc="best", fontsize=8, framealpha=0.9)
+    return _finish(fig, axes, path)
+
+
+def plot_torques(traj: "Trajectory", path: str | os.PathLike, *,
+                 joint_types: Sequence[str] | None = None,
+                 title: str = "Applied joint torques and forces") -> Figure:
+    """Applied effort τ_j(t) = u_j + g_j(q) (PID plus gravity compensation, eq. 11; Figure 6)."""
+    n = traj.n
+    units = _units(joint_types, n, 2)
+    fig, axes = _figure(n, title=title)
+    for j, ax in enumerate(axes[:, 0]):
+        ax.axhline(0.0, color="0.3", linewidth=0.8)
+        ax.plot(traj.t, traj.tau[:, j], **_LINE)
+        force = joint_types is not None and joint_types[j] == PRISMATIC
+        symbol = "F" if force else "\\tau"
+        ax.set_ylabel(f"${symbol}_{{{j + 1}}}$ ({units[j]})", fontsize=9.5)
+        peak = np.abs(traj.tau[:, j]).max()
+        ax.set_title(f"{_joint_label(j, joint_types)}: peak |{'force' if force else 'torque'}| "
+                     f"{peak:.4g} {units[j]}", fontsize=9.5, loc="left")
+    return _finish(fig, axes, path)
+
+
+def plot_faults(traj: "Trajectory", path: str | os.PathLike, *, s_p: int | None = None,
+                joint_types: Sequence[str] | None = None,
+                title: str = "Sensor faults") -> Figure:
+    """Fault channels φ(t), position channels left, velocity channels right (paper's Figure 7).
+
+    φ_i is constant on [t_i, t_{i+1}), so the channels are drawn as steps.
+
+    Args:
+        traj: trajectory with phi [N, s_p + s_v].
+        s_p: number of position channels (default: half of them, as for F_p = F_v = I).
+        joint_types: per joint; used for units only when each channel is one joint's
+            (s_p = s_v = n, the identity fault model), else the units are generic.
+    """
+    phi = np.asarray(traj.phi)
+    n_phi = phi.shape[1]
+    if s_p is None:
+        if n_phi % 2:
+            raise ValueError(f"s_p must be given when the number of channels is odd, got {n_phi}")
+        s_p = n_phi // 2
+    if not 0 <= s_p <= n_phi:
+        raise ValueError(f"s_p must be between 0 and {n_phi}, got {s_p}")
+    s_v = n_phi - s_p
+    per_joint = joint_types is not None and s_p == s_v == len(joint_types)
+    pos_units = _units(joint_types if per_joint else None, s_p, 0)
+    vel_units = _units(joint_types if per_joint else None, s_v, 1)
+    rows = max(s_p, s_v, 1)
+    fig, axes = _figure(rows, 2, title=title)
+    # Stairs: the last value is held to t_N (left limit of the last interval).
+    t = traj.t[: phi.shape[0] + 1]
+    phi_ext = np.concatenate([phi, phi[-1:]]) if phi.shape[0] else phi
+    columns = ((0, "p", range(s_p), pos_units), (1, "v", range(s_p, n_phi), vel_units))
+    for col, kind, channels, units in columns:
+        for row in range(rows):
+            ax = axes[row, col]
+            if row >= len(channels):
+                ax.set_visible(False)
+                continue
+            c = channels[row]
+            ax.axhline(0.0, color="0.3", linewidth=0.8)
+            ax.plot(t, phi_ext[:, c], drawstyle="steps-post", **_LINE)
+            ax.set_ylabel(f"$\\varphi_{{{kind}{row + 1}}}$ ({units[row]})", fontsize=9.5)
+            heading = "position fault" if kind == "p" else "velocity fault"
+            ax.set_title(f"{heading} {row + 1}", fontsize=9.5, loc="left")
+    return _finish(fig, axes, path)

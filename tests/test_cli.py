@@ -1,0 +1,242 @@
+"""The command line: ``minmaxpid simulate`` writes its files, reports J(k0, φ = 0) of eq. (55)
+correctly, and refuses bad input with exit code 2, a message and no files."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from minmaxpid.cli import main, settling_times
+from minmaxpid.config import load_problem
+from minmaxpid.discretize import Trajectory
+from minmaxpid.objective import objective
+from minmaxpid.problem import Horizon
+from minmaxpid.report.outputs import SIMULATION_FILES, write_json, write_simulation
+from minmaxpid.report.plots import plot_faults
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = str(ROOT / "examples" / "paper.toml")
+SHORT = ["--N", "200", "--t-f", "0.2"]  # τ = 1 ms as in the paper's run, 10× shorter
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], np.array(rows[1:], dtype=np.float64)
+
+
+def j_from_csv(path: Path, q_d) -> float:
+    """Eq. (55) with Q = R = I, recomputed from the written file alone:
+    τ Σ_{i<N} (‖q̂_i‖² + ‖u_i‖²)."""
+    header, data = read_csv(path)
+    n = len(q_d)
+    t = data[:, 0]
+    q = data[:, 1:1 + n]
+    u = data[:, header.index("u1"):header.index("u1") + n]
+    tau = t[1] - t[0]
+    q_hat = q - np.asarray(q_d)
+    return tau * float(np.sum(q_hat[:-1] ** 2) + np.sum(u[:-1] ** 2))
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "paper"
+    return out, main(["simulate", PAPER, "--out", str(out), *SHORT])
+
+
+def test_simulate_writes_every_file(short_run):
+    out, rc = short_run
+    assert rc == 0
+    assert sorted(p.name for p in out.iterdir()) == sorted(SIMULATION_FILES)
+    for name in ("positions.png", "errors.png", "torques.png"):
+        data = (out / name).read_bytes()
+        assert data.startswith(PNG_MAGIC) and len(data) > 20_000, name
+
+
+def test_summary_contents(short_run):
+    out, _ = short_run
+    s = json.loads((out / "summary.json").read_text())
+    assert (s["N"], s["t_f"], s["scheme"]) == (200, 0.2, "ab4")
+    assert s["tau"] == pytest.approx(1e-3)
+    assert s["gains"] == {"K_P": [120.0, 100.0, 50.0], "K_D": [110.0, 50.0, 30.0],
+                          "K_I": [50.0, 50.0, 20.0]}  # eq. (98)
+    assert s["robot"]["model"] == "cylindrical_3dof" and s["robot"]["n"] == 3
+    assert s["robot"]["parameters"]["m2"] == 2.5  # Table 2
+    for key in ("final_error", "max_abs_torque", "settling_time"):
+        assert len(s[key]) == 3, key
+    assert s["final_error_norm"] == pytest.approx(np.linalg.norm(s["final_error"]))
+    assert len(s["eigenvalues"]) == 9 and all(e["re"] < 0 for e in s["eigenvalues"])
+    assert s["config"] == PAPER and s["minmaxpid_version"]
+    assert {"simulate_s", "total_s"} <= set(s["timing"])
+    # Sum of the two parts of (55).
+    assert s["J"] == pytest.approx(s["J_terms"]["position"] + s["J_terms"]["control"], rel=1e-12)
+
+
+def test_summary_J_is_the_objective(short_run):
+    out, _ = short_run
+    J = json.loads((out / "summary.json").read_text())["J"]
+    problem = load_problem(PAPER).replace(horizon=Horizon(0.2, 200))
+    phi0 = np.zeros((200, problem.loop.n_phi))
+    for mu in (0.0, 532.3096):  # at φ = 0 the value does not depend on μ
+        expected = float(objective(problem.scheme, problem.weights, problem.x0, problem.k0,
+                                   phi0, mu))
+        assert J == pytest.approx(expected, rel=1e-12)
+    assert J == pytest.approx(j_from_csv(out / "trajectory.csv", problem.task.qd), rel=1e-12)
+
+
+def test_trajectory_csv(short_run):
+    out, _ = short_run
+    header, data = read_csv(out / "trajectory.csv")
+    assert header == ["t", "q1", "q2", "q3", "dq1", "dq2", "dq3", "v1", "v2", "v3",
+                      "u1", "u2", "u3", "tau1", "tau2", "tau3"]
+    assert data.shape == (201, 16)
+    np.testing.assert_allclose(data[:, 0], np.arange(201) * 1e-3, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(data[0, 1:4], [0.0, 0.0, 0.0])  # q0 = 0
+    # τ = u + g(q), g = (0, g (m2 + m3), 0), eq. (97) with Table 2.
+    np.testing.assert_allclose(data[:, 14] - data[:, 11], 9.81 * 3.5, rtol=1e-12)
+
+
+def test_full_horizon_run_and_stdout(tmp_path, capsys):
+    out = tmp_path / "full"
+    assert main(["simulate", PAPER, "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    s = json.loads((out / "summary.json").read_text())
+    assert s["N"] == 2000
+    _, data = read_csv(out / "trajectory.csv")
+    assert data.shape == (2001, 16)
+    assert s["J"] == pytest.approx(j_from_csv(out / "trajectory.csv", [np.pi / 2, 0.2, 0.1]),
+                                   rel=1e-12)
+    assert f"J(k0, φ = 0) = {s['J']:.6g}" in captured.out
+    assert "μ plays no role" in captured.out
+    assert "loaded" in captured.err and "J(k0" not in captured.err
+
+
+def test_python_dash_m(tmp_path):
+    out = tmp_path / "sub"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+    result = subprocess.run([sys.executable, "-m", "minmaxpid", "simulate", PAPER, "--out",
+                             str(out), *SHORT], cwd=ROOT, env=env, capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert "J(k0, φ = 0) = " in result.stdout
+    assert (out / "summary.json").is_file()
+    bad = subprocess.run([sys.executable, "-m", "minmaxpid", "simulate", str(tmp_path / "x.toml"),
+                          "--out", str(tmp_path / "o")], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2
+    assert bad.stderr.startswith("minmaxpid: error: config file not found")
+    assert "Traceback" not in bad.stderr
+
+
+# ------------------------------------------------------------------------ bad input -> exit 2
+def run_bad(capsys, argv) -> str:
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err and captured.out == ""
+    line = [l for l in captured.err.splitlines() if l.startswith("minmaxpid: error: ")]
+    assert len(line) == 1, captured.err
+    return line[0]
+
+
+def test_missing_config(tmp_path, capsys):
+    out = tmp_path / "out"
+    message = run_bad(capsys, ["simulate", str(tmp_path / "nope.toml"), "--out", str(out)])
+    assert "config file not found" in message and "nope.toml" in message
+    assert not out.exists()
+
+
+def test_bad_key(tmp_path, capsys):
+    config = tmp_path / "bad.toml"
+    config.write_text(Path(PAPER).read_text().replace("K_I = [", "K_J = ["))
+    out = tmp_path / "out"
+    message = run_bad(capsys, ["simulate", str(config), "--out", str(out)])
+    assert "[gains] unknown key 'K_J'" in message
+    assert not out.exists()
+
+
+def test_unstable_step(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()  # an existing folder is left without files
+    message = run_bad(capsys, ["simulate", PAPER, "--out", str(out), "--N", "500"])
+    # τ = 4 ms: the fast pole ≈ −165 1/s gives τλ ≈ −0.66, outside AB4's −0.3.
+    assert "N = 500" in message and "AB4 stability region" in message and "increase N" in message
+    assert list(out.iterdir()) == []
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".partial")]
+
+
+def test_bad_horizon_flag(tmp_path, capsys):
+    out = tmp_path / "out"
+    message = run_bad(capsys, ["simulate", PAPER, "--out", str(out), "--N", "2"])
+    assert "--N 2" in message and "N must be at least 4" in message
+    message = run_bad(capsys, ["simulate", PAPER, "--out", str(out), "--t-f", "-1"])
+    assert "--t-f -1.0" in message and "t_f must be a finite positive number" in message
+    assert not out.exists()
+
+
+def test_out_is_a_file(tmp_path, capsys):
+    out = tmp_path / "file"
+    out.write_text("keep")
+    message = run_bad(capsys, ["simulate", PAPER, "--out", str(out)])
+    assert "not a directory" in message and out.read_text() == "keep"
+
+
+def test_usage_errors_exit_2(capsys):
+    assert main(["simulate", PAPER]) == 2  # --out missing
+    assert main([]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------ report pieces
+def toy_trajectory(N: int = 50) -> Trajectory:
+    t = np.linspace(0.0, 0.5, N + 1)
+    q_hat = -np.outer(np.exp(-10 * t), [1.0, 0.2])
+    x = np.column_stack([q_hat, np.gradient(q_hat, t, axis=0), np.zeros_like(q_hat)])
+    u = -10 * q_hat
+    phi = np.column_stack([np.sin(20 * t[:-1]), 0.1 * t[:-1], np.cos(20 * t[:-1]), 0 * t[:-1]])
+    return Trajectory(t=t, x=x, u=u, tau=u + 1.0, phi=phi, q_d=np.array([0.5, 0.1]),
+                      scheme="ab4")
+
+
+def test_write_is_all_or_nothing(tmp_path, monkeypatch):
+    import minmaxpid.report.outputs as outputs
+
+    problem = load_problem(ROOT / "examples" / "planar_2link.toml")
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(outputs, "plot_torques", broken)
+    out = tmp_path / "out"
+    with pytest.raises(OSError, match="disk full"):
+        write_simulation(out, problem, toy_trajectory(), {"J": 1.0})
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_json_nan_becomes_null_and_is_flagged(tmp_path):
+    path = tmp_path / "s.json"
+    flagged = write_json(path, {"J": float("nan"), "v": np.array([1.0, np.inf]), "z": 1 + 2j})
+    data = json.loads(path.read_text())
+    assert data["J"] is None and data["v"] == [1.0, None] and data["z"] == {"re": 1, "im": 2}
+    assert flagged == ["J", "v[1]"] and data["non_finite"] == ["J", "v[1]"]
+
+
+def test_settling_times():
+    t = np.arange(6) * 0.1
+    q_hat = np.array([[-1.0, 0.0, 1.0], [-0.5, 0.0, 0.5], [-0.01, 0.0, 0.5],
+                      [0.03, 0.0, 0.5], [0.01, 0.0, 0.2], [0.0, 0.0, 0.1]])
+    # joint 1 enters the ±0.02 band for good at t = 0.4; joint 2 has no initial error; joint 3
+    # never settles.
+    assert settling_times(t, q_hat) == [pytest.approx(0.4), None, None]
+
+
+def test_plot_faults(tmp_path):
+    path = tmp_path / "faults.png"
+    plot_faults(toy_trajectory(), path, joint_types=("revolute", "prismatic"))
+    assert path.read_bytes().startswith(PNG_MAGIC) and path.stat().st_size > 20_000
