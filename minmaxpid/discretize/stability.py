@@ -13,6 +13,7 @@ the initial gains) and refuses a step whose τλ leaves the region, saying which
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 
@@ -45,11 +46,14 @@ def scheme_stable(scheme_name: str, z: complex) -> bool:
     raise ValueError(f"unknown scheme {scheme_name!r}")
 
 
+@partial(jax.jit, static_argnums=0)
+def _state_jacobian(loop, x, k):
+    return jax.jacfwd(loop.rhs)(x, k, jnp.zeros(loop.n_phi))
+
+
 def loop_eigenvalues(loop, x, k) -> np.ndarray:
     """Eigenvalues of ∂f/∂x at (x, k, φ = 0), [3n] complex (1/s)."""
-    phi0 = jnp.zeros(loop.n_phi)
-    A = jax.jacfwd(loop.rhs)(jnp.asarray(x, dtype=jnp.float64), jnp.asarray(k, dtype=jnp.float64),
-                             phi0)
+    A = _state_jacobian(loop, jnp.asarray(x, dtype=jnp.float64), jnp.asarray(k, dtype=jnp.float64))
     return np.linalg.eigvals(np.asarray(A))
 
 

@@ -1,0 +1,150 @@
+"""Exact stage derivatives of the discrete game: the list (72) of the paper, by hyper-dual numbers.
+
+At every stage i the step map ŝ_{i+1} = φ̂_i(ŝ_i, k, φ_i) (eq. 54) and the stage cost
+L_i = τ F(x_i, k, φ_i) (eqs. 55–56) need first and second derivatives. Two structural facts
+keep this cheap:
+
+* L_i and f_i = f(x_i, k, φ_i) depend on z = (x, k, φ) only ([n_z] = 3n + 3n + n_phi): their
+  value, Jacobian and Hessian come from one batch of n_z(n_z+1)/2 hyper-dual evaluations of
+  z ↦ [f(z); L(z)] per stage (``jacobian_hessian``), vmapped over all stages at once.
+* For AB4 stages (i ≥ 3) the step map is linear in the history slots and in x_i except through
+  f_i:  x_{i+1} = x_i + τ(b0 f_i + b1 f_{i−1} + b2 f_{i−2} + b3 f_{i−3}),  slots shift. So its
+  Jacobian is assembled from ∂f_i/∂z and its second derivative is (τ b0, 1) ⊗ ∂²f_i/∂z²:
+  no 4·3n-wide Hessian is ever formed.
+* Start-up stages (RK4, i < 3) and every stage of the pure RK4 scheme are nonlinear in the
+  whole w = (ŝ, k, φ): their full Jacobian/Hessian comes from hyper-dual evaluation of the step.
+
+The solver needs the second derivatives contracted with a costate λ_{i+1} (Pantoja's stagewise
+Newton; FORMULATION §5): ``contracted_step_hessian`` returns λ_{i+1}ᵀ ∇²_w φ̂_i per stage.
+Variable order of w everywhere: [ŝ (n_s); k (n_k); φ (n_phi)].
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import NamedTuple
+
+from .._jax import jax, jnp
+from ..discretize.ab4 import AB4, AB4_WEIGHTS
+from ..objective import stage_cost
+from .directions import jacobian_hessian
+
+
+class StageDerivatives(NamedTuple):
+    """Local derivatives at stages 0 … N−1 (z = (x, k, φ), w = (ŝ, k, φ)).
+
+    Attributes:
+        f: [N, n_x] loop right-hand side f_i.      f_z: [N, n_x, n_z].   f_zz: [N, n_x, n_z, n_z].
+        L: [N] stage cost τF_i (eq. 56 times τ).   L_z: [N, n_z].        L_zz: [N, n_z, n_z].
+        full_z: [m, n_s, n_w], full_zz: [m, n_s, n_w, n_w] — step-map derivatives of the m
+            stages that are not AB4-structured (the RK4 start-up; every stage for RK4).
+    """
+
+    f: jax.Array
+    f_z: jax.Array
+    f_zz: jax.Array
+    L: jax.Array
+    L_z: jax.Array
+    L_zz: jax.Array
+    full_z: jax.Array
+    full_zz: jax.Array
+
+
+def _full_stages(scheme, N: int) -> int:
+    """Number of leading stages whose step map is differentiated as a whole."""
+    return scheme.n_startup if isinstance(scheme, AB4) else N
+
+
+@partial(jax.jit, static_argnums=1)
+def stage_derivatives(scheme, weights, s, k, phi, mu) -> StageDerivatives:
+    """All local first and second derivatives along a trajectory, exactly (hyper-dual).
+
+    Args:
+        scheme: ``AB4`` or ``RK4``.  weights: Q, R (static).
+        s: [N+1, n_s] extended states from ``rollout``.  k: [3n].  phi: [N, n_phi].  mu: scalar.
+    Returns:
+        :class:`StageDerivatives`.
+    """
+    loop = scheme.loop
+    n_x, n_k = loop.n_x, loop.n_k
+    N = phi.shape[0]
+    x = scheme.state(s[:N])
+
+    def local(z):
+        xi, ki, phii = z[:n_x], z[n_x:n_x + n_k], z[n_x + n_k:]
+        cost = scheme.tau * stage_cost(loop, weights, xi, ki, phii, mu)
+        return jnp.concatenate([loop.rhs(xi, ki, phii), cost[None]])
+
+    z = jnp.concatenate([x, jnp.broadcast_to(k, (N, n_k)), phi], axis=1)
+    val, jac, hess = jax.vmap(partial(jacobian_hessian, local))(z)
+
+    m = _full_stages(scheme, N)
+    n_s = scheme.n_s
+
+    def step_of_w(w, i):
+        si, ki, phii = w[:n_s], w[n_s:n_s + n_k], w[n_s + n_k:]
+        return scheme.startup_step(si, ki, phii)
+
+    w = jnp.concatenate([s[:m], jnp.broadcast_to(k, (m, n_k)), phi[:m]], axis=1)
+    _, full_z, full_zz = jax.vmap(lambda wi: jacobian_hessian(step_of_w, wi, 0))(w)
+    return StageDerivatives(f=val[:, :n_x], f_z=jac[:, :n_x], f_zz=hess[:, :n_x],
+                            L=val[:, n_x], L_z=jac[:, n_x], L_zz=hess[:, n_x],
+                            full_z=full_z, full_zz=full_zz)
+
+
+def _z_to_w(scheme):
+    """Index map: position of each z = (x, k, φ) variable inside w = (ŝ, k, φ)."""
+    loop = scheme.loop
+    n_s = scheme.n_s
+    return jnp.concatenate([jnp.arange(loop.n_x), n_s + jnp.arange(loop.n_k + loop.n_phi)])
+
+
+@jax.jit
+def step_jacobians(scheme, d: StageDerivatives):
+    """∂ŝ_{i+1}/∂w_i for every stage, [N, n_s, n_w] with w = (ŝ, k, φ) (eq. 54 differentiated).
+
+    AB4 stages: rows of x_{i+1} are e_x + τ b0 ∂f_i/∂z plus τ b_j I on the slot f_{i−j};
+    rows of the new slot f_i are ∂f_i/∂z; older slots shift (identity blocks).
+    """
+    loop = scheme.loop
+    n_x, n_s = loop.n_x, scheme.n_s
+    N = d.f.shape[0]
+    n_w = n_s + loop.n_k + loop.n_phi
+    m = d.full_z.shape[0]
+    if m == N:
+        return d.full_z
+    idx = _z_to_w(scheme)
+    b0, b1, b2, b3 = AB4_WEIGHTS
+    eye = jnp.eye(n_x)
+    f_w = jnp.zeros((N, n_x, n_w)).at[:, :, idx].set(d.f_z)
+    top = f_w * (scheme.tau * b0)
+    top = top.at[:, :, :n_x].add(eye)
+    for j, b in ((1, b1), (2, b2), (3, b3)):
+        top = top.at[:, :, j * n_x:(j + 1) * n_x].add(scheme.tau * b * eye)
+    shift = jnp.zeros((2 * n_x, n_w)).at[:, n_x:3 * n_x].set(jnp.eye(2 * n_x))
+    A = jnp.concatenate([top, f_w, jnp.broadcast_to(shift, (N, 2 * n_x, n_w))], axis=1)
+    return A.at[:m].set(d.full_z)
+
+
+@jax.jit
+def contracted_step_hessian(scheme, d: StageDerivatives, lam):
+    """λ_{i+1}ᵀ ∇²_w φ̂_i for every stage, [N, n_w, n_w].
+
+    Args:
+        lam: [N, n_s] costates λ_1 … λ_N (λ_{i+1} weighs the output of stage i).
+    AB4 stages: only f_i is nonlinear, so the contraction is (τ b0 λ_x + λ_{f_i})ᵀ ∂²f_i/∂z²,
+    scattered into the (x, k, φ) rows and columns of w.
+    """
+    loop = scheme.loop
+    n_x, n_s = loop.n_x, scheme.n_s
+    N = d.f.shape[0]
+    n_w = n_s + loop.n_k + loop.n_phi
+    m = d.full_zz.shape[0]
+    full = jnp.einsum("ma,mabc->mbc", lam[:m], d.full_zz)
+    if m == N:
+        return full
+    weight = scheme.tau * AB4_WEIGHTS[0] * lam[:, :n_x] + lam[:, n_x:2 * n_x]
+    small = jnp.einsum("na,nabc->nbc", weight, d.f_zz)
+    idx = _z_to_w(scheme)
+    H = jnp.zeros((N, n_w, n_w)).at[:, idx[:, None], idx[None, :]].set(small)
+    return H.at[:m].set(full)

@@ -1,0 +1,112 @@
+"""Hyper-dual stage derivatives (eq. 72) of the step map (54) and stage cost (56) vs JAX autodiff.
+
+Reference oracles: ``jax.jacfwd``/``jax.hessian`` of the scheme's own step functions and of
+the stage cost — an independent differentiation of the same code. Tolerance 1e-12 relative
+to the largest entry (the issue's requirement).
+"""
+
+import numpy as np
+import pytest
+
+from minmaxpid._jax import jax, jnp
+from minmaxpid.derivatives.stage import contracted_step_hessian, stage_derivatives, step_jacobians
+from minmaxpid.discretize import rollout
+from minmaxpid.loop import Gains
+from minmaxpid.objective import Weights, stage_cost
+from minmaxpid.problem import Horizon, Problem, Task
+from minmaxpid.robots import CylindricalRobot, Planar2LinkRobot
+
+RTOL = 1e-12
+
+CASES = {
+    "cylindrical-ab4": (CylindricalRobot(), Task([0.0, 0.0, 0.0], [np.pi / 2, 0.2, 0.1]),
+                        Gains([120.0, 100.0, 50.0], [110.0, 50.0, 30.0], [50.0, 50.0, 20.0]), "ab4"),
+    "cylindrical-rk4": (CylindricalRobot(), Task([0.1, -0.1, 0.2], [np.pi / 2, 0.2, 0.1]),
+                        Gains([120.0, 100.0, 50.0], [110.0, 50.0, 30.0], [50.0, 50.0, 20.0]), "rk4"),
+    "planar-ab4": (Planar2LinkRobot(), Task([-np.pi / 2, 0.0], [-np.pi / 4, np.pi / 2]),
+                   Gains([300.0, 60.0], [45.0, 9.0], [700.0, 140.0]), "ab4"),
+}
+
+
+def close(actual, reference):
+    scale = max(1.0, float(np.abs(reference).max()))
+    np.testing.assert_allclose(actual, reference, rtol=0, atol=RTOL * scale)
+
+
+@pytest.fixture(scope="module", params=list(CASES))
+def case(request):
+    robot, task, gains, scheme = CASES[request.param]
+    weights = Weights(np.diag(np.linspace(1.0, 2.0, robot.n)), 1e-2 * np.eye(robot.n))
+    problem = Problem(robot, task, gains, horizon=Horizon(0.012, 12), weights=weights,
+                      scheme_name=scheme)
+    rng = np.random.default_rng(7)
+    phi = jnp.asarray(0.05 * rng.standard_normal((12, problem.loop.n_phi)))
+    k = jnp.asarray(problem.k0)
+    s = rollout(problem.scheme, jnp.asarray(problem.x0), k, phi)
+    mu = 3.0
+    d = stage_derivatives(problem.scheme, problem.weights, s, k, phi, mu)
+    return problem, s, k, phi, mu, d
+
+
+def step_of_w(problem, i):
+    scheme = problem.scheme
+    n_s, n_k = scheme.n_s, problem.loop.n_k
+    step = scheme.startup_step if i < scheme.n_startup else scheme.step
+    return lambda w: step(w[:n_s], w[n_s:n_s + n_k], w[n_s + n_k:])
+
+
+@pytest.mark.parametrize("i", [0, 1, 2, 3, 7, 11])
+def test_step_jacobian_and_contracted_hessian(case, i):
+    problem, s, k, phi, mu, d = case
+    w = jnp.concatenate([s[i], k, phi[i]])
+    F = step_of_w(problem, i)
+    close(step_jacobians(problem.scheme, d)[i], jax.jit(jax.jacfwd(F))(w))
+    lam = jnp.asarray(np.random.default_rng(i).standard_normal((phi.shape[0], problem.scheme.n_s)))
+    H = contracted_step_hessian(problem.scheme, d, lam)[i]
+    close(H, jax.jit(jax.hessian(lambda w: lam[i] @ F(w)))(w))
+
+
+def test_full_step_hessian_of_a_startup_stage(case):
+    problem, s, k, phi, mu, d = case
+    w = jnp.concatenate([s[1], k, phi[1]])
+    close(d.full_zz[1], jax.jit(jax.hessian(step_of_w(problem, 1)))(w))
+
+
+def test_loop_and_stage_cost_derivatives(case):
+    problem, s, k, phi, mu, d = case
+    loop, tau = problem.loop, problem.horizon.tau
+    n_x, n_k = loop.n_x, loop.n_k
+    x = problem.scheme.state(s)
+
+    def rhs(z):
+        return loop.rhs(z[:n_x], z[n_x:n_x + n_k], z[n_x + n_k:])
+
+    def cost(z):
+        return tau * stage_cost(loop, problem.weights, z[:n_x], z[n_x:n_x + n_k], z[n_x + n_k:], mu)
+
+    oracles = jax.jit(lambda z: (rhs(z), jax.jacfwd(rhs)(z), jax.hessian(rhs)(z),
+                                 cost(z), jax.grad(cost)(z), jax.hessian(cost)(z)))
+    for i in (0, 5, 11):
+        f, f_z, f_zz, L, L_z, L_zz = oracles(jnp.concatenate([x[i], k, phi[i]]))
+        close(d.f[i], f)
+        close(d.f_z[i], f_z)
+        close(d.f_zz[i], f_zz)
+        close(d.L[i], L)
+        close(d.L_z[i], L_z)
+        close(d.L_zz[i], L_zz)
+
+
+def test_second_derivatives_match_central_differences(case):
+    """A third, independent check: central differences of the autodiff Jacobian (h = 1e-6)."""
+    problem, s, k, phi, mu, d = case
+    i = 5
+    w = jnp.concatenate([s[i], k, phi[i]])
+    F = step_of_w(problem, i)
+    lam = jnp.asarray(np.random.default_rng(i).standard_normal((phi.shape[0], problem.scheme.n_s)))
+    H = np.asarray(contracted_step_hessian(problem.scheme, d, lam)[i])
+    grad = jax.jit(jax.grad(lambda w: lam[i] @ F(w)))
+    h = 1e-6
+    for j in range(0, w.shape[0], 5):
+        e = jnp.zeros_like(w).at[j].set(h)
+        fd = (grad(w + e) - grad(w - e)) / (2 * h)
+        np.testing.assert_allclose(H[j], fd, rtol=0, atol=1e-5 * max(1.0, np.abs(H).max()))
