@@ -14,9 +14,10 @@ from functools import cached_property
 import numpy as np
 
 from .discretize import make_scheme
+from .discretize.simulate import Trajectory, simulate
 from .discretize.stability import check_step
 from .loop import ClosedLoop, FaultModel, Gains
-from .objective import Weights
+from .objective import Weights, objective
 from .robots.base import Robot
 
 
@@ -165,6 +166,18 @@ class Problem:
         k = self.k0 if k is None else np.asarray(k, dtype=np.float64)
         points = {"initial state": self.x0, "set-point": np.zeros(self.loop.n_x)}
         return check_step(self.scheme, k, points, self.horizon.t_f)
+
+    def simulate(self, k=None, phi=None) -> Trajectory:
+        """The discrete closed-loop response for gains k (default: initial) and faults φ [N, n_phi]
+        (default: none)."""
+        k = self.k0 if k is None else np.asarray(k, dtype=np.float64)
+        return simulate(self.scheme, self.x0, k, phi, n_steps=self.horizon.N)
+
+    def objective(self, k=None, phi=None, mu: float = 0.0) -> float:
+        """J(k, φ; μ) of eq. (55)–(56) with the problem's weights (defaults: initial gains, φ = 0)."""
+        k = self.k0 if k is None else np.asarray(k, dtype=np.float64)
+        phi = np.zeros((self.horizon.N, self.loop.n_phi)) if phi is None else phi
+        return float(objective(self.scheme, self.weights, self.x0, k, phi, mu))
 
     def replace(self, **changes) -> "Problem":
         """A copy with some fields changed (validated again)."""

@@ -1,0 +1,102 @@
+"""Foundation benchmark: one forward simulation and one full set of stage derivatives at N = 2000.
+
+Measured side by side in one run on the paper's experiment (examples/paper.toml):
+  * forward simulation (AB4, N steps): cold (first call, includes compilation) and warm;
+  * all stage derivatives (eq. 72): hyper-dual numbers (the product's method) vs JAX forward-
+    over-forward autodiff (jax.jacfwd / jax.hessian vmapped over the stages), same outputs, and
+    their ratio;
+  * the reverse-mode gradient of J, for scale.
+
+Usage:  python bench/bench_foundation.py [--N 2000] [--config examples/paper.toml] [--repeat 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from minmaxpid._jax import jax, jnp
+from minmaxpid.config import load_problem
+from minmaxpid.derivatives.stage import stage_derivatives, step_jacobians
+from minmaxpid.discretize import rollout
+from minmaxpid.objective import objective_and_gradient, stage_cost
+
+
+def timed(fn, repeat):
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn())
+    cold = time.perf_counter() - t0
+    warm = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        warm.append(time.perf_counter() - t0)
+    return cold, statistics.median(warm)
+
+
+def autodiff_stage_derivatives(scheme, weights, s, k, phi, mu):
+    """The same local derivatives as ``stage_derivatives`` by JAX autodiff (the comparison)."""
+    loop = scheme.loop
+    n_x, n_k = loop.n_x, loop.n_k
+
+    def local(z):
+        xi, ki, pi = z[:n_x], z[n_x:n_x + n_k], z[n_x + n_k:]
+        cost = scheme.tau * stage_cost(loop, weights, xi, ki, pi, mu)
+        return jnp.concatenate([loop.rhs(xi, ki, pi), cost[None]])
+
+    N = phi.shape[0]
+    z = jnp.concatenate([scheme.state(s[:N]), jnp.broadcast_to(k, (N, n_k)), phi], axis=1)
+    return jax.vmap(lambda zi: (local(zi), jax.jacfwd(local)(zi), jax.hessian(local)(zi)))(z)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=str(Path(__file__).parent.parent / "examples/paper.toml"))
+    ap.add_argument("--N", type=int, default=2000)
+    ap.add_argument("--repeat", type=int, default=10)
+    args = ap.parse_args()
+
+    problem = load_problem(args.config)
+    problem = problem.replace(horizon=type(problem.horizon)(problem.horizon.t_f, args.N))
+    scheme, weights = problem.scheme, problem.weights
+    x0, k = jnp.asarray(problem.x0), jnp.asarray(problem.k0)
+    rng = np.random.default_rng(0)
+    phi = jnp.asarray(1e-3 * rng.standard_normal((args.N, problem.loop.n_phi)))
+    mu = 10.0
+    s = rollout(scheme, x0, k, phi)
+
+    rows = []
+    rows.append(("forward simulation (rollout)",) + timed(lambda: rollout(scheme, x0, k, phi), args.repeat))
+    hd = jax.jit(lambda s, k, phi: stage_derivatives(scheme, weights, s, k, phi, mu))
+    rows.append(("stage derivatives, hyper-dual",) + timed(lambda: hd(s, k, phi), args.repeat))
+    ad = jax.jit(lambda s, k, phi: autodiff_stage_derivatives(scheme, weights, s, k, phi, mu))
+    rows.append(("stage derivatives, jax.jacfwd/hessian",) + timed(lambda: ad(s, k, phi), args.repeat))
+    d = hd(s, k, phi)
+    jac = jax.jit(lambda d: step_jacobians(scheme, d))
+    rows.append(("step Jacobians assembled (AB4 structure)",) + timed(lambda: jac(d), args.repeat))
+    grad = lambda: objective_and_gradient(scheme, weights, x0, k, phi, mu)
+    rows.append(("objective + reverse-mode gradient",) + timed(grad, args.repeat))
+
+    # Agreement of the two derivative methods (they must be the same numbers).
+    f_ad, J_ad, H_ad = ad(s, k, phi)
+    n_x = problem.loop.n_x
+    err = max(float(jnp.abs(d.f_zz - H_ad[:, :n_x]).max() / jnp.abs(H_ad[:, :n_x]).max()),
+              float(jnp.abs(d.L_zz - H_ad[:, n_x]).max() / jnp.abs(H_ad[:, n_x]).max()))
+
+    n_z = d.f_z.shape[-1]
+    print(f"# {problem.robot.name}, n = {problem.n}, N = {args.N}, z = (x, k, φ) of size {n_z}, "
+          f"{n_z * (n_z + 1) // 2} hyper-dual direction pairs per stage; "
+          f"{jax.devices()[0].platform}, median of {args.repeat}")
+    print(f"{'what':45s} {'cold s':>9s} {'warm s':>9s}")
+    for name, cold, warm in rows:
+        print(f"{name:45s} {cold:9.3f} {warm:9.4f}")
+    print(f"ratio hyper-dual / autodiff (warm): {rows[1][2] / rows[2][2]:.2f}")
+    print(f"max relative difference hyper-dual vs autodiff Hessians: {err:.2e}")
+
+
+if __name__ == "__main__":
+    main()

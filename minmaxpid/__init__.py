@@ -1,0 +1,34 @@
+"""minmaxpid: worst-case (min–max, L2-gain) tuning of decentralised PID gains of robot
+manipulators against sensor faults, after Milić, Kasać & Lukas, Sensors 23 (2023) 1952.
+
+The public API (everything else is internal):
+
+* robots — :class:`CylindricalRobot` (the paper's), :class:`Planar2LinkRobot`,
+  :class:`LagrangianRobot` (your robot from T(q, q̇) and U(q)), :func:`make_robot`,
+  :func:`model_constants` (Properties 2–4);
+* the problem — :class:`Problem`, :class:`Task`, :class:`Horizon`, :class:`Gains`,
+  :class:`FaultModel`, :class:`Weights`, :class:`SolverOptions`, :func:`load_problem`;
+* the discrete closed loop — :func:`simulate`, :class:`Trajectory`, :func:`objective`,
+  :class:`UnstableStepError`;
+* exact derivatives — :class:`HyperDual`, :func:`lift`, :func:`jacobian_hessian`,
+  :func:`value_grad_hessian`.
+"""
+
+from . import _jax  # noqa: F401  (float64 before anything else)
+from .config import ConfigError, load_problem
+from .derivatives import HyperDual, jacobian_hessian, lift, value_grad_hessian
+from .discretize import Trajectory, UnstableStepError, simulate
+from .loop import FaultModel, Gains
+from .objective import Weights, objective
+from .problem import Horizon, Problem, SolverOptions, Task
+from .robots import (CylindricalRobot, LagrangianRobot, Planar2LinkRobot, Robot, make_robot,
+                     model_constants)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ConfigError", "CylindricalRobot", "FaultModel", "Gains", "Horizon", "HyperDual",
+    "LagrangianRobot", "Planar2LinkRobot", "Problem", "Robot", "SolverOptions", "Task",
+    "Trajectory", "UnstableStepError", "Weights", "jacobian_hessian", "lift", "load_problem",
+    "make_robot", "model_constants", "objective", "simulate", "value_grad_hessian",
+]
