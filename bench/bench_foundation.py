@@ -2,9 +2,9 @@
 
 Measured side by side in one run on the paper's experiment (examples/paper.toml):
   * forward simulation (AB4, N steps): cold (first call, includes compilation) and warm;
-  * all stage derivatives (eq. 72): hyper-dual numbers (the product's method) vs JAX forward-
-    over-forward autodiff (jax.jacfwd / jax.hessian vmapped over the stages), same outputs, and
-    their ratio;
+  * all stage derivatives (eq. 72): hyper-dual numbers (the product's method; structured —
+    the robot lifted over (q̂, q̇, u) only — and generic — all pairs of (x, k, φ)) vs JAX
+    autodiff (jax.jacfwd / jax.hessian vmapped over the stages), same outputs, and the ratios;
   * the reverse-mode gradient of J, for scale.
 
 Usage:  python bench/bench_foundation.py [--N 2000] [--config examples/paper.toml] [--repeat 10]
@@ -72,7 +72,9 @@ def main() -> None:
     rows = []
     rows.append(("forward simulation (rollout)",) + timed(lambda: rollout(scheme, x0, k, phi), args.repeat))
     hd = jax.jit(lambda s, k, phi: stage_derivatives(scheme, weights, s, k, phi, mu))
-    rows.append(("stage derivatives, hyper-dual",) + timed(lambda: hd(s, k, phi), args.repeat))
+    rows.append(("stage derivatives, hyper-dual structured",) + timed(lambda: hd(s, k, phi), args.repeat))
+    hdg = jax.jit(lambda s, k, phi: stage_derivatives(scheme, weights, s, k, phi, mu, "generic"))
+    rows.append(("stage derivatives, hyper-dual generic",) + timed(lambda: hdg(s, k, phi), args.repeat))
     ad = jax.jit(lambda s, k, phi: autodiff_stage_derivatives(scheme, weights, s, k, phi, mu))
     rows.append(("stage derivatives, jax.jacfwd/hessian",) + timed(lambda: ad(s, k, phi), args.repeat))
     d = hd(s, k, phi)
@@ -94,7 +96,8 @@ def main() -> None:
     print(f"{'what':45s} {'cold s':>9s} {'warm s':>9s}")
     for name, cold, warm in rows:
         print(f"{name:45s} {cold:9.3f} {warm:9.4f}")
-    print(f"ratio hyper-dual / autodiff (warm): {rows[1][2] / rows[2][2]:.2f}")
+    print(f"ratio hyper-dual structured / autodiff (warm): {rows[1][2] / rows[3][2]:.2f}")
+    print(f"ratio hyper-dual generic / autodiff (warm):    {rows[2][2] / rows[3][2]:.2f}")
     print(f"max relative difference hyper-dual vs autodiff Hessians: {err:.2e}")
 
 

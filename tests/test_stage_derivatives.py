@@ -110,3 +110,10 @@ def test_second_derivatives_match_central_differences(case):
         e = jnp.zeros_like(w).at[j].set(h)
         fd = (grad(w + e) - grad(w - e)) / (2 * h)
         np.testing.assert_allclose(H[j], fd, rtol=0, atol=1e-5 * max(1.0, np.abs(H).max()))
+
+
+def test_structured_and_generic_lifting_agree(case):
+    problem, s, k, phi, mu, d = case
+    g = stage_derivatives(problem.scheme, problem.weights, s, k, phi, mu, "generic")
+    for name in ("f", "f_z", "f_zz", "L", "L_z", "L_zz"):
+        close(getattr(d, name), getattr(g, name))

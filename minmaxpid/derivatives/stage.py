@@ -27,6 +27,7 @@ from typing import NamedTuple
 from .._jax import jax, jnp
 from ..discretize.ab4 import AB4, AB4_WEIGHTS
 from ..objective import stage_cost
+from ..loop.spd_solve import spd_solve
 from .directions import jacobian_hessian
 
 
@@ -55,28 +56,84 @@ def _full_stages(scheme, N: int) -> int:
     return scheme.n_startup if isinstance(scheme, AB4) else N
 
 
-@partial(jax.jit, static_argnums=1)
-def stage_derivatives(scheme, weights, s, k, phi, mu) -> StageDerivatives:
+def _split_z(loop, z):
+    n_x, n_k = loop.n_x, loop.n_k
+    return z[:n_x], z[n_x:n_x + n_k], z[n_x + n_k:]
+
+
+def _local_generic(scheme, weights, mu, z):
+    """[f; L] at z and its derivatives, hyper-dual over all n_z(n_z+1)/2 pairs of z."""
+    loop = scheme.loop
+
+    def local(z):
+        x, k, phi = _split_z(loop, z)
+        cost = scheme.tau * stage_cost(loop, weights, x, k, phi, mu)
+        return jnp.concatenate([loop.rhs(x, k, phi), cost[None]])
+
+    return jacobian_hessian(local, z)
+
+
+def _local_structured(scheme, weights, mu, z):
+    """The same as ``_local_generic``, with the robot's nonlinearity differentiated alone.
+
+    f = [q̇; a(y); q̂ + F_p φ_p] with a(y) = M(q)⁻¹(u − C(q, q̇)q̇) of y = (q̂, q̇, u) [3n], and
+    u(z) (eq. 13) and L(z) cheap polynomials of z. So the expensive part (the robot and the
+    solve) is lifted over the 3n(3n+1)/2 pairs of y only — 45 instead of 300 for 3 DOF — and the
+    chain rule assembles f_z = ∂f/∂y · y_z, f_zz = y_zᵀ a_yy y_z + a_u · u_zz, exactly.
+    """
+    loop = scheme.loop
+    n = loop.n
+    q_d = jnp.asarray(loop.q_d)
+
+    def u_and_cost(z):  # polynomial in z: hyper-dual over all pairs is cheap here
+        x, k, phi = _split_z(loop, z)
+        cost = scheme.tau * stage_cost(loop, weights, x, k, phi, mu)
+        return jnp.concatenate([loop.pid(x, k, phi), cost[None]])
+
+    def accel(y):
+        q, dq, u = y[:n] + q_d, y[n:2 * n], y[2 * n:]
+        return spd_solve(loop.robot.M(q), u - loop.robot.Cqd(q, dq))
+
+    uc, uc_z, uc_zz = jacobian_hessian(u_and_cost, z)
+    u, u_z, u_zz = uc[:n], uc_z[:n], uc_zz[:n]
+    x, _, phi = _split_z(loop, z)
+    y = jnp.concatenate([x[:2 * n], u])
+    n_z = z.shape[0]
+    y_z = jnp.concatenate([jnp.eye(2 * n, n_z), u_z])
+    a, a_y, a_yy = jacobian_hessian(accel, y)
+    a_z = a_y @ y_z
+    a_zz = jnp.einsum("cpq,pi,qj->cij", a_yy, y_z, y_z) + jnp.einsum("cj,jab->cab", a_y[:, 2 * n:], u_zz)
+    # v̇ = q̂ + F_p φ_p: linear in z.
+    Fp = jnp.asarray(loop.faults.F_p)
+    v_dot = x[:n] + Fp @ phi[:loop.faults.s_p]
+    v_z = jnp.zeros((n, n_z)).at[:, :n].set(jnp.eye(n))
+    v_z = v_z.at[:, loop.n_x + loop.n_k:loop.n_x + loop.n_k + loop.faults.s_p].set(Fp)
+    dq_z = jnp.eye(n, n_z, k=n)
+    val = jnp.concatenate([x[n:2 * n], a, v_dot, uc[n:]])
+    jac = jnp.concatenate([dq_z, a_z, v_z, uc_z[n:]])
+    zero = jnp.zeros((n, n_z, n_z))
+    hess = jnp.concatenate([zero, a_zz, zero, uc_zz[n:]])
+    return val, jac, hess
+
+
+@partial(jax.jit, static_argnums=(1, 6))
+def stage_derivatives(scheme, weights, s, k, phi, mu, method: str = "structured") -> StageDerivatives:
     """All local first and second derivatives along a trajectory, exactly (hyper-dual).
 
     Args:
         scheme: ``AB4`` or ``RK4``.  weights: Q, R (static).
         s: [N+1, n_s] extended states from ``rollout``.  k: [3n].  phi: [N, n_phi].  mu: scalar.
+        method: "structured" (default; the robot's nonlinearity lifted over y = (q̂, q̇, u) only)
+            or "generic" (the whole [f; L] lifted over all pairs of z) — same numbers.
     Returns:
         :class:`StageDerivatives`.
     """
     loop = scheme.loop
     n_x, n_k = loop.n_x, loop.n_k
     N = phi.shape[0]
-    x = scheme.state(s[:N])
-
-    def local(z):
-        xi, ki, phii = z[:n_x], z[n_x:n_x + n_k], z[n_x + n_k:]
-        cost = scheme.tau * stage_cost(loop, weights, xi, ki, phii, mu)
-        return jnp.concatenate([loop.rhs(xi, ki, phii), cost[None]])
-
-    z = jnp.concatenate([x, jnp.broadcast_to(k, (N, n_k)), phi], axis=1)
-    val, jac, hess = jax.vmap(partial(jacobian_hessian, local))(z)
+    z = jnp.concatenate([scheme.state(s[:N]), jnp.broadcast_to(k, (N, n_k)), phi], axis=1)
+    local = _local_generic if method == "generic" else _local_structured
+    val, jac, hess = jax.vmap(partial(local, scheme, weights, mu))(z)
 
     m = _full_stages(scheme, N)
     n_s = scheme.n_s

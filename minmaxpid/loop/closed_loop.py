@@ -22,6 +22,7 @@ import numpy as np
 from .._jax import jnp
 from ..robots.base import Robot
 from .faults import FaultModel
+from .spd_solve import spd_solve
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -97,7 +98,7 @@ class ClosedLoop:
         q_hat, dq, _ = self.split_state(x)
         q = q_hat + jnp.asarray(self.q_d)
         u = self.pid(x, k, phi)
-        ddq = jnp.linalg.solve(self.robot.M(q), u - self.robot.Cqd(q, dq))
+        ddq = spd_solve(self.robot.M(q), u - self.robot.Cqd(q, dq))
         dp, _ = self.faults.offsets(phi)
         return jnp.concatenate([dq, ddq, q_hat + dp]), u
 
