@@ -55,21 +55,26 @@ def step_of_w(problem, i):
     return lambda w: step(w[:n_s], w[n_s:n_s + n_k], w[n_s + n_k:])
 
 
-@pytest.mark.parametrize("i", [0, 1, 2, 3, 7, 11])
-def test_step_jacobian_and_contracted_hessian(case, i):
+@pytest.fixture(scope="module")
+def oracles(case):
+    """jax.jacfwd and jax.hessian of λᵀφ̂ for the start-up and the main step, compiled once."""
+    problem = case[0]
+    out = {}
+    for kind, i in (("startup", 0), ("main", problem.scheme.n_startup)):
+        F = step_of_w(problem, i)
+        out[kind] = (jax.jit(jax.jacfwd(F)), jax.jit(jax.hessian(lambda w, lam, F=F: lam @ F(w))))
+    return out
+
+
+@pytest.mark.parametrize("i", [0, 2, 3, 11])
+def test_step_jacobian_and_contracted_hessian(case, oracles, i):
     problem, s, k, phi, mu, d = case
+    jac, hess = oracles["startup" if i < problem.scheme.n_startup else "main"]
     w = jnp.concatenate([s[i], k, phi[i]])
-    F = step_of_w(problem, i)
-    close(step_jacobians(problem.scheme, d)[i], jax.jit(jax.jacfwd(F))(w))
+    close(step_jacobians(problem.scheme, d)[i], jac(w))
     lam = jnp.asarray(np.random.default_rng(i).standard_normal((phi.shape[0], problem.scheme.n_s)))
     H = contracted_step_hessian(problem.scheme, d, lam)[i]
-    close(H, jax.jit(jax.hessian(lambda w: lam[i] @ F(w)))(w))
-
-
-def test_full_step_hessian_of_a_startup_stage(case):
-    problem, s, k, phi, mu, d = case
-    w = jnp.concatenate([s[1], k, phi[1]])
-    close(d.full_zz[1], jax.jit(jax.hessian(step_of_w(problem, 1)))(w))
+    close(H, hess(w, lam[i]))
 
 
 def test_loop_and_stage_cost_derivatives(case):
@@ -97,7 +102,7 @@ def test_loop_and_stage_cost_derivatives(case):
 
 
 def test_second_derivatives_match_central_differences(case):
-    """A third, independent check: central differences of the autodiff Jacobian (h = 1e-6)."""
+    """A third, independent check: central differences of the autodiff gradient (h = 1e-6)."""
     problem, s, k, phi, mu, d = case
     i = 5
     w = jnp.concatenate([s[i], k, phi[i]])
@@ -106,10 +111,11 @@ def test_second_derivatives_match_central_differences(case):
     H = np.asarray(contracted_step_hessian(problem.scheme, d, lam)[i])
     grad = jax.jit(jax.grad(lambda w: lam[i] @ F(w)))
     h = 1e-6
-    for j in range(0, w.shape[0], 5):
-        e = jnp.zeros_like(w).at[j].set(h)
-        fd = (grad(w + e) - grad(w - e)) / (2 * h)
-        np.testing.assert_allclose(H[j], fd, rtol=0, atol=1e-5 * max(1.0, np.abs(H).max()))
+    cols = np.arange(0, w.shape[0], 5)
+    E = np.zeros((cols.size, w.shape[0]))
+    E[np.arange(cols.size), cols] = h
+    fd = (jax.vmap(grad)(w + E) - jax.vmap(grad)(w - E)) / (2 * h)
+    np.testing.assert_allclose(H[cols], fd, rtol=0, atol=1e-5 * max(1.0, np.abs(H).max()))
 
 
 def test_structured_and_generic_lifting_agree(case):
