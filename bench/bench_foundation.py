@@ -67,10 +67,9 @@ def main() -> None:
     rng = np.random.default_rng(0)
     phi = jnp.asarray(1e-3 * rng.standard_normal((args.N, problem.loop.n_phi)))
     mu = 10.0
-    s = rollout(scheme, x0, k, phi)
-
     rows = []
     rows.append(("forward simulation (rollout)",) + timed(lambda: rollout(scheme, x0, k, phi), args.repeat))
+    s = rollout(scheme, x0, k, phi)
     hd = jax.jit(lambda s, k, phi: stage_derivatives(scheme, weights, s, k, phi, mu))
     rows.append(("stage derivatives, hyper-dual structured",) + timed(lambda: hd(s, k, phi), args.repeat))
     hdg = jax.jit(lambda s, k, phi: stage_derivatives(scheme, weights, s, k, phi, mu, "generic"))
@@ -93,6 +92,7 @@ def main() -> None:
     print(f"# {problem.robot.name}, n = {problem.n}, N = {args.N}, z = (x, k, φ) of size {n_z}, "
           f"{n_z * (n_z + 1) // 2} hyper-dual direction pairs per stage; "
           f"{jax.devices()[0].platform}, median of {args.repeat}")
+    print("cold = first call in this process (compilation included); warm = median afterwards")
     print(f"{'what':45s} {'cold s':>9s} {'warm s':>9s}")
     for name, cold, warm in rows:
         print(f"{name:45s} {cold:9.3f} {warm:9.4f}")
