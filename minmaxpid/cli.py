@@ -24,7 +24,6 @@ from typing import Any, Sequence
 import numpy as np
 
 PROG = "minmaxpid"
-_SETTLING_BAND = 0.02  # settling band: 2 % of each joint's initial error
 
 
 def _version() -> str:
@@ -40,23 +39,6 @@ def _version() -> str:
 
 def _progress(message: str) -> None:
     print(f"{PROG}: {message}", file=sys.stderr, flush=True)
-
-
-def settling_times(t: np.ndarray, q_hat: np.ndarray, band: float = _SETTLING_BAND) -> list:
-    """Per joint, the first t_i after which |q̂_j| stays within band·|q̂_j(0)| to the end.
-
-    Args: t [N+1] s, q_hat [N+1, n]. Returns a list of n floats (s), None where the joint has
-    not settled by t_N or has no initial error (a band of zero width is not a criterion).
-    """
-    result = []
-    for j in range(q_hat.shape[1]):
-        width = band * abs(q_hat[0, j])
-        outside = np.nonzero(~(np.abs(q_hat[:, j]) <= width))[0]  # NaN counts as outside
-        if width == 0.0 or (outside.size and outside[-1] == len(t) - 1):
-            result.append(None)
-        else:
-            result.append(float(t[outside[-1] + 1]) if outside.size else float(t[0]))
-    return result
 
 
 def _eigen_list(lams) -> list[dict[str, float]]:
@@ -120,6 +102,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     # Heavy imports (JAX, matplotlib) only once a command runs: `--help` stays instant.
     from .config import load_problem
     from .discretize import simulate
+    from .metrics import SETTLING_BAND, cost_terms, settling_times
     from .objective import objective
     from .report.outputs import write_simulation
 
@@ -143,10 +126,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     phi0 = np.zeros((h.N, problem.loop.n_phi))
     J = float(objective(problem.scheme, problem.weights, problem.x0, problem.k0, phi0, 0.0))
     objective_s = time.perf_counter() - t0
-    # The two parts of (55) from the trajectory (left-rectangle sum over i < N).
-    q_hat, u = traj.q_hat[:-1], traj.u[:-1]
-    J_terms = {"position": h.tau * float(np.einsum("ij,jk,ik->", q_hat, problem.weights.Q, q_hat)),
-               "control": h.tau * float(np.einsum("ij,jk,ik->", u, problem.weights.R, u))}
+    J_terms = cost_terms(traj, problem.weights)
 
     # Smallest Re(τλ) over both linearisation points (AB4 needs > −0.3 on the real axis).
     tau_lams = h.tau * np.concatenate([eigs["set-point"], eigs["initial state"]])
@@ -168,7 +148,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         "final_error_norm": float(np.linalg.norm(traj.q_hat[-1])),
         "max_abs_torque": np.abs(traj.tau).max(axis=0),
         "max_abs_u": np.abs(traj.u).max(axis=0),
-        "settling_band": _SETTLING_BAND,
+        "settling_band": SETTLING_BAND,
         "settling_time": settling_times(traj.t, traj.q_hat),
         "eigenvalues": _eigen_list(eigs["set-point"]),
         "eigenvalues_initial_state": _eigen_list(eigs["initial state"]),

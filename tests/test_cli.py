@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from minmaxpid.cli import main, settling_times
+from minmaxpid.cli import main
+from minmaxpid.metrics import settling_times
 from minmaxpid.config import load_problem
 from minmaxpid.discretize import Trajectory
 from minmaxpid.objective import objective
