@@ -137,3 +137,17 @@ def model_values(robot: Robot, seed: int = 0) -> dict[str, np.ndarray]:
     q, dq = random_states(robot, seed, STATES)
     out = quantities(robot)(q, dq)
     return dict(q=q, dq=dq, **{k: np.asarray(v) for k, v in out.items()})
+
+
+# The synthesis tests share one small game (the paper's robot on a short horizon, τ = 1 ms),
+# so that its compiled sweep serves every test module.
+EXAMPLES = __import__("pathlib").Path(__file__).resolve().parent.parent / "examples"
+SMALL_HORIZON = (0.3, 300)
+
+
+@functools.cache
+def small_game(preset: str = "robust"):
+    from minmaxpid import Horizon, load_problem
+    from minmaxpid.synthesis import Game
+    problem = load_problem(EXAMPLES / "paper.toml").replace(horizon=Horizon(*SMALL_HORIZON))
+    return Game.from_preset(problem, preset)

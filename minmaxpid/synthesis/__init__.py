@@ -1,5 +1,11 @@
-"""Synthesis: the paper's Proposition 1 conditions (eqs. 19–23), used for initialisation."""
+"""Synthesis: the game, its exact O(N) Newton step, the saddle-point solver, the μ-bisection,
+and the paper's Proposition 1 conditions (eqs. 19–23), used for initialisation."""
 
+from .bisection import Synthesis, SynthesisOptions, Trial, synthesize
+from .game import PRESETS, Game, bryson_R
 from .proposition1 import Condition, Proposition1Report, check_proposition1
+from .saddle import NewtonOptions, Saddle, solve_saddle
+from .threshold import concavity_threshold
 
-__all__ = ["Condition", "Proposition1Report", "check_proposition1"]
+__all__ = ["Condition", "Game", "NewtonOptions", "PRESETS", "Proposition1Report", "Saddle",
+           "Synthesis", "SynthesisOptions", "Trial", "bryson_R", "synthesize", "check_proposition1", "concavity_threshold", "solve_saddle"]

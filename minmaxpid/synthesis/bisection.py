@@ -1,0 +1,221 @@
+"""Bisection on the L2-gain weight μ (Section 5.1 with FORMULATION §6, §10): the top-level verb.
+
+    synthesize(problem, preset="robust", options=SynthesisOptions(), progress=None) -> Synthesis
+
+μ is *feasible* when the game has a saddle point with the maximiser's problem strictly concave
+(Riccati pivots −Q_φφ(i) ≻ 0 and, with δ, V_xx(0) − 2μP0 ≺ 0): :func:`.saddle.solve_saddle`
+reaches a stationary point without losing concavity. μ* is the smallest feasible μ, γ* = √μ*.
+The paper's test (J* ≤ 0) cannot work when x0 ≠ x_d and is not used.
+
+Bracket. μ_l = 0 is a true lower bound (the feed-through bound σ_max([K_P F_p, K_D F_v])²·‖R‖
+and Proposition 1's μ_lo hold for given gains only, not for the game: they are reported, not
+trusted). The gains first descend the concavity threshold μ_c(k) (:mod:`.initialise`: without
+it the continuation can end on a branch of lazy gains whose floor is far above μ*); the first
+trial is twice the threshold of the gains reached (so that Newton starts concave), doubled until
+feasible.
+
+Steps. Each trial μ is warm-started from the last feasible saddle point. A warm start is only
+useful if it is concave at the trial μ, so the trial is the bisection midpoint when that lies
+above the warm start's own threshold μ_c, and otherwise the continuation point
+μ_c + ½(μ_u − μ_c) (still a valid upper-end candidate, it moves the gains towards lower μ_c).
+A trial that loses concavity from a concave start is infeasible (detected at once, not after
+max iterations). Stop at (μ_u − μ_l)/μ_u ≤ bisection_tol; report the feasible upper end μ_u,
+never an untested midpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Callable
+
+import numpy as np
+
+from .._jax import jnp
+from . import riccati
+from .game import Game
+from .initialise import descend_threshold
+from .proposition1 import check_proposition1
+from .saddle import NewtonOptions, Saddle, solve_saddle
+from .threshold import threshold_at
+
+FEASIBLE = ("converged", "not a minimum in k")  # stationary and concave: μ is certified
+
+
+@dataclasses.dataclass(frozen=True)
+class Trial:
+    """One μ tried by the bisection."""
+
+    mu: float
+    feasible: bool
+    kind: str               # "bracket", "bisection" or "continuation"
+    status: str
+    iterations: int
+    reason: str
+    bracket: tuple[float, float]  # (μ_l, μ_u) after this trial
+    seconds: float
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Synthesis:
+    """Outcome of :func:`synthesize`.
+
+    Attributes:
+        status: "converged" (μ-bracket closed, final saddle converged with every check passing),
+            "not a minimum in k" (bracket closed at a stationary, concave point whose reduced
+            Hessian in k is not positive definite), "bracket not closed" (max bisection steps)
+            or "no feasible mu" (no trial reached a saddle point).
+        reason: in words.  preset: the game's preset.  game: the game solved.
+        mu: certified μ_u (None without one).  gamma: √μ_u.  mu_lower: the bracket's lower end.
+        saddle: the saddle point at μ_u (k*, δ*, φ*, J*, checks, Newton history), or None.
+        trials: every μ tried.  initial: what the initial gains give (threshold, feed-through
+            bound, Proposition 1).  seconds: wall time.
+    """
+
+    status: str
+    reason: str
+    preset: str
+    game: Game
+    mu: float | None
+    gamma: float | None
+    mu_lower: float
+    saddle: Saddle | None
+    trials: tuple[Trial, ...]
+    initial: dict
+    seconds: float
+
+    @property
+    def gains(self) -> np.ndarray | None:
+        """k* = [K_P; K_D; K_I] at μ_u, [3n]."""
+        return None if self.saddle is None else self.saddle.k
+
+
+@dataclasses.dataclass(frozen=True)
+class SynthesisOptions:
+    """newton: the saddle solver's options.  bisection_tol: relative bracket width to stop.
+    max_bisection_steps: trials after the first feasible one.  max_doublings: bracket search."""
+
+    newton: NewtonOptions = NewtonOptions()
+    bisection_tol: float = 1e-3
+    max_bisection_steps: int = 60
+    max_doublings: int = 12
+    first_trial: float = 2.0
+    descend: bool = True
+    descent_iterations: int = 30
+
+    def __post_init__(self):
+        if not (0 < self.bisection_tol < 1):
+            raise ValueError(f"bisection_tol must be in (0, 1), got {self.bisection_tol!r}")
+
+    @classmethod
+    def from_problem(cls, problem) -> "SynthesisOptions":
+        s = problem.solver
+        return cls(NewtonOptions(tol=s.newton_tol, max_iterations=s.max_newton_iterations),
+                   s.bisection_tol, s.max_bisection_steps)
+
+
+def _threshold(game: Game, point, mu_ref: float) -> float:
+    p = game.problem
+    sw = riccati.sweep(p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(game.P0_array),
+                       *(jnp.asarray(a) for a in point), jnp.asarray(mu_ref))
+    return threshold_at(game, sw, mu_ref, rtol=1e-4)
+
+
+def _initial_info(game: Game) -> dict:
+    p = game.problem
+    k0 = p.k0
+    n = p.n
+    Fp, Fv = np.asarray(p.faults.F_p), np.asarray(p.faults.F_v)
+    feed = np.hstack([k0[:n, None] * Fp, k0[n:2 * n, None] * Fv])  # ∂u/∂φ at the last stage
+    feedthrough = float(np.linalg.norm(feed, 2) ** 2 * np.linalg.eigvalsh(p.weights.R).max())
+    prop1 = check_proposition1(p)
+    return {"gains": k0.tolist(), "feedthrough_bound": feedthrough,
+            "proposition1_mu_lower": prop1.mu_lo, "proposition1": prop1}
+
+
+def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None = None,
+               progress: Callable[[dict], None] | None = None, *, game: Game | None = None
+               ) -> Synthesis:
+    """Tune the gains: the smallest feasible μ and its saddle point (k*, δ*, φ*).
+
+    Args:
+        problem: a :class:`~minmaxpid.Problem` (robot, task, faults, horizon, initial gains).
+        preset: "robust" (default) or "paper" (FORMULATION §10); ignored when ``game`` is given.
+        options: tolerances (default: the problem's ``[solver]`` settings).
+        progress: called with a dict at every Newton iteration and every μ trial.
+        game: a custom :class:`Game` (own Q, R, P0).
+    Returns:
+        :class:`Synthesis`.
+    """
+    t0 = time.perf_counter()
+    game = Game.from_preset(problem, preset) if game is None else game
+    options = SynthesisOptions.from_problem(game.problem) if options is None else options
+    game.problem.check_stability()
+    info = _initial_info(game)
+    mu_c0 = _threshold(game, game.zero_point(), 1.0)
+    info["threshold"] = mu_c0
+    k_start, mu_start = game.problem.k0, mu_c0
+    if options.descend:
+        if progress is not None:
+            progress({"event": "descent", "mu_c0": mu_c0})
+        descent = descend_threshold(game, max_iterations=options.descent_iterations)
+        k_start, mu_start = descent.k, descent.mu_c
+        info["descent"] = {"gains": descent.k.tolist(), "threshold": descent.mu_c,
+                           "evaluations": descent.evaluations, "message": descent.message}
+    start = game.zero_point(k_start)
+    trials: list[Trial] = []
+    lo, hi = 0.0, math.inf
+    best: Saddle | None = None
+
+    def run(mu, start, kind):
+        nonlocal lo, hi, best
+        if progress is not None:
+            progress({"event": "trial", "mu": mu, "kind": kind, "bracket": (lo, hi),
+                      "step": len(trials)})
+        res = solve_saddle(game, mu, start, options.newton, progress)
+        feasible = res.status in FEASIBLE
+        if feasible:
+            hi, best = mu, res
+        elif kind != "bracket":  # from a concave warm start: infeasible (locally)
+            lo = max(lo, mu)
+        trials.append(Trial(mu, feasible, kind, res.status, res.iterations, res.reason,
+                            (lo, hi), res.seconds))
+        return res
+
+    mu = options.first_trial * mu_start
+    for _ in range(options.max_doublings):
+        res = run(mu, start, "bracket")
+        if res.status in FEASIBLE:
+            break
+        mu *= 2.0
+    if best is None:
+        return Synthesis("no feasible mu", f"no μ up to {mu / 2:.4g} reached a saddle point; last: "
+                         f"{trials[-1].status}: {trials[-1].reason}", game.preset, game, None, None,
+                         lo, None, tuple(trials), info, time.perf_counter() - t0)
+
+    for _ in range(options.max_bisection_steps):
+        if (hi - lo) <= options.bisection_tol * hi:
+            break
+        warm = (best.k, best.delta, best.phi)
+        mu_c = _threshold(game, warm, best.mu)
+        mid = 0.5 * (lo + hi)
+        if mid > mu_c * (1.0 + 1e-3):
+            run(mid, warm, "bisection")
+        else:
+            # Continuation; once the warm start sits at its own threshold (the branch's floor),
+            # the trial just below μ_u closes the bracket (it cannot start concave).
+            run(min(max(mid, mu_c + 0.5 * (hi - mu_c)), hi * (1.0 - 0.9 * options.bisection_tol)),
+                warm, "continuation")
+    closed = (hi - lo) <= options.bisection_tol * hi
+    if not closed:
+        status, reason = "bracket not closed", (f"after {len(trials)} trials μ ∈ [{lo:.6g}, "
+                                                f"{hi:.6g}] (relative width {(hi - lo) / hi:.3g})")
+    elif best.status == "converged":
+        status, reason = "converged", (f"μ* ∈ [{lo:.6g}, {hi:.6g}] (relative width "
+                                       f"{(hi - lo) / hi:.3g} ≤ {options.bisection_tol:g}); the "
+                                       "saddle point at μ_u passes every check")
+    else:
+        status, reason = best.status, best.reason
+    return Synthesis(status, reason, game.preset, game, hi, math.sqrt(hi), lo, best, tuple(trials),
+                     info, time.perf_counter() - t0)

@@ -1,0 +1,122 @@
+"""The saddle-point solver at fixed μ (issue 3, item 3): statuses, checks, quadratic convergence.
+
+Independent checks: the gradient at the returned point by JAX reverse mode (not the solver's
+Riccati gradient); the maximum in φ by perturbing φ* (J must fall); concavity and the reduced
+Hessian from the dense ``jax.hessian`` where N is small enough (it is not here: the Riccati/dense
+agreement is tests/test_riccati.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import small_game
+
+from minmaxpid._jax import jnp
+from minmaxpid.synthesis import NewtonOptions, concavity_threshold, solve_saddle
+from minmaxpid.synthesis.game import game_gradient, game_objective
+
+TOL = 1e-8
+
+
+@pytest.fixture(scope="module")
+def game():
+    return small_game("robust")
+
+
+@pytest.fixture(scope="module")
+def mu_c0(game):
+    return concavity_threshold(game.problem, P0=game.P0)
+
+
+@pytest.fixture(scope="module")
+def saddle(game, mu_c0):
+    return solve_saddle(game, 2.0 * mu_c0, options=NewtonOptions(tol=TOL))
+
+
+def _args(game):
+    p = game.problem
+    return p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(game.P0_array)
+
+
+def test_converges_with_every_check(saddle):
+    assert saddle.status == "converged", saddle.reason
+    c = saddle.checks
+    assert c["grad_inf"] <= TOL
+    assert c["min_pivot"] > 0 and c["stage0_max_eig"] < 0 and c["min_eig_reduced_hessian"] > 0
+    assert np.all(saddle.k > 0)
+
+
+def test_gradient_vanishes_by_reverse_mode(game, saddle):
+    """Reference gradient: JAX reverse mode, in the function-space scale of the stop test (51)."""
+    J, g_k, g_delta, g_phi = game_gradient(*_args(game), saddle.k, saddle.delta, saddle.phi,
+                                           saddle.mu)
+    tau = game.problem.horizon.tau
+    assert float(abs(J - saddle.J)) <= 1e-12 * abs(saddle.J)
+    scaled = max(float(jnp.abs(g_k).max()), float(jnp.abs(g_delta).max()),
+                 float(jnp.abs(g_phi).max()) / tau)
+    assert scaled <= 2 * TOL
+
+
+def test_faults_and_initial_error_are_at_a_maximum(game, saddle):
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        v_phi = rng.standard_normal(saddle.phi.shape)
+        v_delta = rng.standard_normal(saddle.delta.shape)
+        for eps in (1e-2, 1e-3):
+            J = float(game_objective(*_args(game), saddle.k, saddle.delta + eps * v_delta,
+                                     saddle.phi + eps * v_phi, saddle.mu))
+            assert J < saddle.J
+
+
+def test_gains_are_at_a_minimum_of_the_max(game, saddle):
+    """J*(k* + εe) > J*(k*): re-solve the maximiser at perturbed gains (the max over φ, δ)."""
+    from minmaxpid.synthesis.saddle import _Game
+    G = _Game(game, saddle.mu, NewtonOptions(tol=TOL))
+    rng = np.random.default_rng(2)
+    for _ in range(2):
+        e = rng.standard_normal(saddle.k.shape) * saddle.k * 1e-2
+        pt = G.inner(jnp.asarray(saddle.k + e), jnp.asarray(saddle.delta), jnp.asarray(saddle.phi),
+                     TOL)
+        assert pt.failure is None
+        assert pt.checks["J"] > saddle.J
+
+
+def test_gradient_falls_quadratically_near_the_solution(saddle):
+    """Newton's hallmark: g_{j+1} ≤ C g_j² once close (C bounded by the last steps' ratios)."""
+    g = np.array([h.grad_inf for h in saddle.history])
+    close = [(a, b) for a, b in zip(g[:-1], g[1:]) if a < 1e-3 and b > 1e-12]
+    assert close, f"no iterations close to the solution: {g}"
+    for a, b in close:
+        # Linear convergence at rate r would give b ≈ r·a; quadratic gives b ≲ C·a².
+        assert b <= 1e3 * a * a or b <= 1e-2 * a, (a, b, g)
+    # And the order: log b / log a ≥ 1.5 on the last pair with both in the asymptotic range.
+    a, b = close[-1]
+    assert np.log(b) / np.log(a) > 1.5 or b < 1e-10, g
+
+
+def test_lost_concavity_is_detected_at_once(game, mu_c0):
+    res = solve_saddle(game, 0.5 * mu_c0)
+    assert res.status == "lost concavity"
+    assert res.iterations == 1
+    assert "not concave" in res.reason and "μ too small" in res.reason
+    assert not res.concave
+
+
+def test_max_iterations_is_a_status(game, mu_c0):
+    res = solve_saddle(game, 2.0 * mu_c0, options=NewtonOptions(tol=TOL, max_iterations=1))
+    assert res.status == "max iterations"
+    assert "1 iterations" in res.reason
+
+
+@pytest.mark.parametrize("mu", [0.0, -1.0, float("nan"), float("inf")])
+def test_bad_mu_is_refused(game, mu):
+    with pytest.raises(ValueError, match="mu must be a finite positive number"):
+        solve_saddle(game, mu)
+
+
+def test_bad_options_are_refused():
+    with pytest.raises(ValueError, match="tol"):
+        NewtonOptions(tol=0.0)
+    with pytest.raises(ValueError, match="max_iterations"):
+        NewtonOptions(max_iterations=0)
