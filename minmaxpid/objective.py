@@ -55,6 +55,16 @@ class Weights:
     Q: np.ndarray
     R: np.ndarray
 
+    # Equal by value, so that identical problems share compiled code (jit static arguments).
+    def _key(self):
+        return (self.Q.tobytes(), self.R.tobytes(), self.Q.shape)
+
+    def __eq__(self, other):
+        return type(other) is type(self) and self._key() == other._key()
+
+    def __hash__(self):
+        return hash(self._key())
+
     def __post_init__(self):
         Q = np.asarray(self.Q, dtype=np.float64)
         n = Q.shape[0] if Q.ndim == 2 else None

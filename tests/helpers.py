@@ -151,3 +151,22 @@ def small_game(preset: str = "robust"):
     from minmaxpid.synthesis import Game
     problem = load_problem(EXAMPLES / "paper.toml").replace(horizon=Horizon(*SMALL_HORIZON))
     return Game.from_preset(problem, preset)
+
+
+def _joint_T(q, dq):
+    return 0.5 * 2.0 * dq[0] ** 2  # m = 2 kg
+
+
+def _joint_U(q):
+    return 0.0 * q[0]
+
+
+@functools.cache
+def joint_game(preset: str = "robust"):
+    """One linear joint (m = 2 kg, no gravity): a small, well-posed game for the solver tests."""
+    from minmaxpid import Gains, Horizon, Problem, Task
+    from minmaxpid.synthesis import Game
+    robot = LagrangianRobot(_joint_T, _joint_U, 1, name="linear_joint")
+    problem = Problem(robot, Task([0.0], [0.5]), Gains([100.0], [30.0], [20.0]),
+                      horizon=Horizon(4.0, 400))
+    return Game.from_preset(problem, preset)

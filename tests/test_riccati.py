@@ -33,12 +33,12 @@ def _setup(config, preset, scheme, t_f, seed=0):
     return game, args
 
 
-CASES = [  # (config, preset, scheme, t_f)
+CASES = [  # (config, preset, scheme, t_f): with and without the initial-state player
     ("examples/paper.toml", "robust", "ab4", 0.024),
     ("examples/paper.toml", "paper", "ab4", 0.024),
-    ("examples/paper.toml", "robust", "rk4", 0.024),
-    ("examples/planar_2link.toml", "robust", "ab4", 0.03),
 ]
+# RK4 and the planar arm share this code path; their step-map derivatives are checked against
+# jax.hessian in tests/test_stage_derivatives.py (each extra case here costs ~30 s of compiling).
 
 
 @pytest.fixture(scope="module", params=CASES, ids=lambda c: f"{c[0].split('/')[-1]}-{c[1]}-{c[2]}")

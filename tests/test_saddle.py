@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import small_game
+from helpers import joint_game
 
 from minmaxpid._jax import jnp
 from minmaxpid.synthesis import NewtonOptions, concavity_threshold, solve_saddle
@@ -21,7 +21,7 @@ TOL = 1e-8
 
 @pytest.fixture(scope="module")
 def game():
-    return small_game("robust")
+    return joint_game("robust")
 
 
 @pytest.fixture(scope="module")
@@ -53,9 +53,15 @@ def test_gradient_vanishes_by_reverse_mode(game, saddle):
                                            saddle.mu)
     tau = game.problem.horizon.tau
     assert float(abs(J - saddle.J)) <= 1e-12 * abs(saddle.J)
-    scaled = max(float(jnp.abs(g_k).max()), float(jnp.abs(g_delta).max()),
+    free = np.ones(g_k.shape, bool)
+    free[saddle.checks["active_bounds"]] = False
+    scaled = max(float(np.abs(np.asarray(g_k)[free]).max()), float(jnp.abs(g_delta).max()),
                  float(jnp.abs(g_phi).max()) / tau)
     assert scaled <= 2 * TOL
+    # A gain held at its lower bound must be pushed there by its gradient (KKT sign).
+    k0 = game.problem.k0
+    for j in saddle.checks["active_bounds"]:
+        assert saddle.k[j] == pytest.approx(1e-3 * k0[j]) and float(g_k[j]) > 0
 
 
 def test_faults_and_initial_error_are_at_a_maximum(game, saddle):
@@ -74,8 +80,10 @@ def test_gains_are_at_a_minimum_of_the_max(game, saddle):
     from minmaxpid.synthesis.saddle import _Game
     G = _Game(game, saddle.mu, NewtonOptions(tol=TOL))
     rng = np.random.default_rng(2)
+    free = np.ones(saddle.k.shape, bool)
+    free[saddle.checks["active_bounds"]] = False  # gains held at a bound may lower J* outwards
     for _ in range(2):
-        e = rng.standard_normal(saddle.k.shape) * saddle.k * 1e-2
+        e = rng.standard_normal(saddle.k.shape) * saddle.k * 1e-2 * free
         pt = G.inner(jnp.asarray(saddle.k + e), jnp.asarray(saddle.delta), jnp.asarray(saddle.phi),
                      TOL)
         assert pt.failure is None
@@ -83,16 +91,14 @@ def test_gains_are_at_a_minimum_of_the_max(game, saddle):
 
 
 def test_gradient_falls_quadratically_near_the_solution(saddle):
-    """Newton's hallmark: g_{j+1} ≤ C g_j² once close (C bounded by the last steps' ratios)."""
-    g = np.array([h.grad_inf for h in saddle.history])
-    close = [(a, b) for a, b in zip(g[:-1], g[1:]) if a < 1e-3 and b > 1e-12]
-    assert close, f"no iterations close to the solution: {g}"
-    for a, b in close:
-        # Linear convergence at rate r would give b ≈ r·a; quadratic gives b ≲ C·a².
-        assert b <= 1e3 * a * a or b <= 1e-2 * a, (a, b, g)
-    # And the order: log b / log a ≥ 1.5 on the last pair with both in the asymptotic range.
-    a, b = close[-1]
-    assert np.log(b) / np.log(a) > 1.5 or b < 1e-10, g
+    """Newton's hallmark: on full Newton steps (no trust region, α = 1) log g_{j+1} / log g_j ≥
+    1.5 (2 in exact arithmetic), until the maximiser's inner tolerance (tol/10) is reached."""
+    h = saddle.history
+    pairs = [(a.grad_inf, b.grad_inf) for a, b in zip(h[:-1], h[1:])
+             if a.direction == "newton" and a.alpha == 1.0 and b.grad_inf > TOL]
+    assert pairs, [(x.direction, x.alpha, x.grad_inf) for x in h]
+    for a, b in pairs:
+        assert np.log(b) / np.log(a) > 1.5, (a, b)
 
 
 def test_lost_concavity_is_detected_at_once(game, mu_c0):

@@ -39,6 +39,16 @@ class ClosedLoop:
     q_d: np.ndarray
     faults: FaultModel
 
+    # Equal by value, so that identical problems share compiled code (jit static arguments).
+    def _key(self):
+        return (self.robot, np.asarray(self.q_d).tobytes(), self.faults)
+
+    def __eq__(self, other):
+        return type(other) is type(self) and self._key() == other._key()
+
+    def __hash__(self):
+        return hash(self._key())
+
     def __post_init__(self):
         q_d = np.asarray(self.q_d, dtype=np.float64).reshape(-1)
         if q_d.shape != (self.robot.n,):

@@ -54,6 +54,17 @@ class FaultModel:
     F_p: np.ndarray
     F_v: np.ndarray
 
+    # Equal by value, so that identical problems share compiled code (jit static arguments).
+    def _key(self):
+        return (np.asarray(self.F_p).tobytes(), np.asarray(self.F_p).shape,
+                np.asarray(self.F_v).tobytes(), np.asarray(self.F_v).shape)
+
+    def __eq__(self, other):
+        return type(other) is type(self) and self._key() == other._key()
+
+    def __hash__(self):
+        return hash(self._key())
+
     def __post_init__(self):
         F_p = np.asarray(self.F_p, dtype=np.float64)
         F_v = np.asarray(self.F_v, dtype=np.float64)

@@ -102,7 +102,7 @@ class SynthesisOptions:
     max_doublings: int = 12
     first_trial: float = 2.0
     descend: bool = True
-    descent_iterations: int = 30
+    descent_iterations: int = 15
 
     def __post_init__(self):
         if not (0 < self.bisection_tol < 1):

@@ -2,16 +2,16 @@
 
     solve_saddle(game, mu, start=None, options=NewtonOptions(), progress=None) -> Saddle
 
-Each iteration: one backward Riccati sweep (:mod:`.riccati`) gives the exact gradient, the
-concavity pivots and the exact Newton direction over (k, δ, φ) in O(N); a strong-Wolfe line
-search (:mod:`.linesearch`) on the merit m = ½‖∇J‖²_W, W = diag(I_k, I_δ, I_φ/τ) (function-space
-scale, so that m means the same for every N) takes the step. Along the search the gains stay
-positive (fraction to the boundary) and the linearised loop inside the scheme's stability region;
-a rejected trial is shortened and its reason kept.
-
-Where the reduced Hessian in k is indefinite or nearly singular, Levenberg–Marquardt adds ν·I to
-it (ν just large enough to make it safely positive); if that step is not a descent direction of
-the merit, the merit's steepest descent −HWg is taken instead.
+Nested Newton (docs/decisions.md, "Synthesis"). At every gain iterate the maximiser is at its
+maximum: Newton ascent in (δ, φ) with the O(N) Riccati step (:mod:`.riccati`), concave when μ is
+feasible. The gains take exact Newton steps for J*(k) = max J — its gradient and Hessian are the
+reduced g_k, H_k of the same sweep — with the full Newton direction (d_k, d_δ, d_φ) predicting
+the maximiser's response, and a strong-Wolfe line search (:mod:`.linesearch`) on J*(k), the merit
+that suits a min–max problem. Safeguards: a trust region on the relative gain change (Levenberg–
+Marquardt in scaled variables, also where H_k is indefinite or nearly singular); gain bounds
+(relative to the initial gains, 10⁻³ … 10³ by default; a gain held at a bound by its gradient is
+active, and the tests use the free gains — KKT); every trial gain set is checked against the
+scheme's stability region and refused with the reason; a trial that loses concavity is refused.
 
 Stop test (51) in function-space scale: ‖(∇_k J, ∇_δ J, ∇_φ J/τ)‖_∞ ≤ tol. At the solution it
 checks concavity (every pivot −Q_φφ(i)/τ ≻ 0 and the stage-0 δ block S ≺ 0) and H_k ≻ 0.
@@ -35,19 +35,23 @@ from .game import Game, game_gradient
 from .linesearch import StepRejected, wolfe_search
 
 LM_FLOOR = 1e-6        # H_k eigenvalues below LM_FLOOR·max|eig| count as (nearly) singular
-FRACTION_TO_BOUNDARY = 0.9  # a step may remove at most 90 % of any gain
 ROUNDOFF = 1e-13            # relative size of a Newton decrement float64 cannot resolve
 STALL = 6                   # iterations without a 10 % fall of ‖∇J‖∞ count as a stall
 
 
 @dataclasses.dataclass(frozen=True)
 class NewtonOptions:
-    """tol: stop test (51), function-space ∞-norm.  max_iterations.  c1, c2: Wolfe constants."""
+    """tol: stop test (51), function-space ∞-norm.  max_iterations.  c1, c2: Wolfe constants.
+    gain_floor, gain_ceiling: bounds on each gain relative to its initial value (F§10's optional
+    gain bounds; the floor stands for "zero" where the best gain is none at all, e.g. K_I).
+    """
 
     tol: float = 1e-4
     max_iterations: int = 50
     c1: float = 1e-4
     c2: float = 0.9
+    gain_floor: float = 1e-3
+    gain_ceiling: float = 1e3
 
     def __post_init__(self):
         if not (isinstance(self.tol, (int, float)) and 0 < self.tol < 1):
@@ -55,6 +59,9 @@ class NewtonOptions:
         if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) \
                 or self.max_iterations < 1:
             raise ValueError(f"max_iterations must be a positive integer, got {self.max_iterations!r}")
+        if not (0 < self.gain_floor < 1 < self.gain_ceiling):
+            raise ValueError(f"need 0 < gain_floor < 1 < gain_ceiling, got {self.gain_floor!r}, "
+                             f"{self.gain_ceiling!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -233,6 +240,53 @@ class _Game:
             raise StepRejected(f"unstable loop: {exc}") from None
 
 
+def _bounded(c: dict, k, g_k, H_k, lo, hi):
+    """Checks with the gain bounds: gains held at a bound by their gradient (the KKT sign) are
+    active; the stop test and the reduced Hessian use the free gains only. Returns (checks,
+    free mask)."""
+    k, g = np.asarray(k), np.asarray(g_k)
+    active = ((k <= lo * (1 + 1e-12)) & (g > 0)) | ((k >= hi * (1 - 1e-12)) & (g < 0))
+    free = ~active
+    c = dict(c)
+    c["grad_inf_k"] = float(np.abs(g[free]).max()) if free.any() else 0.0
+    c["grad_inf"] = max(c["grad_inf_k"], c["grad_inf_delta"], c["grad_inf_phi"])
+    H = np.asarray(H_k)[np.ix_(free, free)]
+    eig = np.linalg.eigvalsh(H) if free.any() and np.all(np.isfinite(H)) else np.array([np.inf])
+    c["min_eig_reduced_hessian"] = float(eig[0])
+    c["max_abs_eig_reduced_hessian"] = float(np.abs(eig).max()) if np.isfinite(eig).all() else 1.0
+    c["active_bounds"] = [int(j) for j in np.flatnonzero(active)]
+    return c, free
+
+
+def _bounded_step(H_k, g_k, k, radius, lo, hi, free):
+    """Trust-region step on the free gains; a free gain at a bound that the step would push out
+    joins the active set (d_j = 0) and the step is recomputed. Returns (d, ν, active TR)."""
+    k, H, g = np.asarray(k), np.asarray(H_k), np.asarray(g_k)
+    free = free.copy()
+    while True:
+        d = np.zeros_like(k)
+        nu, tr = 0.0, False
+        if free.any():
+            d_f, nu, tr = _trust_region_step(H[np.ix_(free, free)], g[free], k[free], radius)
+            d[free] = d_f
+        out = ((k <= lo * (1 + 1e-12)) & (d < 0)) | ((k >= hi * (1 - 1e-12)) & (d > 0))
+        if not out.any():
+            return d, nu, tr
+        free &= ~out
+
+
+def _alpha_to_bounds(k, d, lo, hi) -> float:
+    """Largest α ≤ 1 with lo ≤ k + αd ≤ hi."""
+    k, d = np.asarray(k), np.asarray(d)
+    alpha = 1.0
+    for j in range(k.shape[0]):
+        if d[j] < 0:
+            alpha = min(alpha, (k[j] - lo[j]) / -d[j])
+        elif d[j] > 0:
+            alpha = min(alpha, (hi[j] - k[j]) / d[j])
+    return max(alpha, 0.0)
+
+
 def _trust_region_step(H_k, g_k, k, radius: float):
     """Gain step of the reduced problem min_k J*(k) (H_k, g_k its exact Hessian and gradient).
 
@@ -296,14 +350,19 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
         checks = {key: c[key] for key in ("grad_inf", "grad_inf_k", "grad_inf_delta",
                                           "grad_inf_phi", "min_pivot", "stage0_max_eig",
                                           "min_eig_reduced_hessian")}
+        checks["active_bounds"] = c.get("active_bounds", [])
         return Saddle(status, reason, float(mu), np.asarray(pt.k), np.asarray(pt.delta),
                       np.asarray(pt.phi), c["J"], checks, tuple(history),
                       time.perf_counter() - t0)
 
+    k0 = np.asarray(game.problem.k0)
+    lo, hi = options.gain_floor * k0, options.gain_ceiling * k0
+    k = jnp.clip(k, lo, hi)
     pt = G.inner(k, delta, phi, inner_tol)
     radius = 0.5
     for it in range(options.max_iterations + 1):
-        c = pt.checks
+        c, free = _bounded(pt.checks, pt.k, pt.stage0.g_k, pt.stage0.H_k, lo, hi)
+        pt = pt._replace(checks=c)
         record = dict(iteration=it, J=c["J"], grad_inf=c["grad_inf"], min_pivot=c["min_pivot"],
                       stage0_max_eig=c["stage0_max_eig"],
                       min_eig_reduced_hessian=c["min_eig_reduced_hessian"], sweeps=pt.sweeps)
@@ -322,17 +381,15 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
                           "singular): not a local minimum of max J over the gains", pt)
         if it >= STALL and c["grad_inf"] > 0.9 * min(h.grad_inf for h in history[-STALL:-1]):
             history.append(Iteration(**record))
-            small = int(np.argmin(np.asarray(pt.k) / np.asarray(game.problem.k0)))
             return result("line search failed", f"stalled: ‖∇J‖∞ = {c['grad_inf']:.3g} has not "
-                          f"fallen by 10 % in {STALL - 1} iterations; the steps are blocked (gain "
-                          f"k[{small}] = {float(pt.k[small]):.3g}: the minimiser may run to the "
-                          "boundary k → 0, FORMULATION §9)", pt)
+                          f"fallen by 10 % in {STALL - 1} iterations (steps blocked by the "
+                          "stability region or a flat direction)", pt)
         if it == options.max_iterations:
             history.append(Iteration(**record))
             return result("max iterations", f"{it} iterations without ‖∇J‖∞ ≤ {options.tol:g} "
                           f"(now {c['grad_inf']:.3g})", pt)
 
-        d_k, nu, active = _trust_region_step(pt.stage0.H_k, pt.stage0.g_k, pt.k, radius)
+        d_k, nu, active = _bounded_step(pt.stage0.H_k, pt.stage0.g_k, pt.k, radius, lo, hi, free)
         d_k = jnp.asarray(d_k)
         d_delta, d_phi = riccati.direction(G.n_x, game.with_delta, pt.sweep, pt.stage0, d_k)
         tried: dict[float, _Point] = {}
@@ -348,7 +405,7 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
             return q.checks["J"], float(q.stage0.g_k @ d_k)
 
         dm0 = float(base.stage0.g_k @ d_k)
-        alpha_max = min(1.0, _alpha_max(base.k, d_k))
+        alpha_max = _alpha_to_bounds(base.k, d_k, lo, hi)
         ls = wolfe_search(merit, c["J"], dm0, alpha0=alpha_max, alpha_max=alpha_max,
                           c1=options.c1, c2=options.c2) if dm0 < 0 else None
         kind = "newton" if nu == 0.0 else ("trust region" if active else "levenberg-marquardt")
@@ -364,15 +421,8 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
                       "grad_inf": c["grad_inf"], "alpha": ls.alpha, "direction": kind})
         pt = tried[ls.alpha]
         step = float(np.max(np.abs(np.asarray(d_k) / np.asarray(base.k)))) * ls.alpha
+        if ls.alpha == alpha_max and alpha_max < 1.0:  # a gain reached its bound: land on it
+            pt = pt._replace(k=jnp.clip(pt.k, lo, hi))
         radius = min(2.0, 2.0 * radius) if (active and ls.alpha == alpha_max) else \
             max(1e-3, min(radius, 2.0 * step) if ls.alpha < alpha_max else radius)
     raise AssertionError("unreachable")
-
-
-def _alpha_max(k, d_k) -> float:
-    """Largest α keeping every gain above (1 − FRACTION_TO_BOUNDARY) of its value."""
-    k, d_k = np.asarray(k), np.asarray(d_k)
-    shrinking = d_k < 0
-    if not shrinking.any():
-        return np.inf
-    return float(np.min(FRACTION_TO_BOUNDARY * k[shrinking] / -d_k[shrinking]))

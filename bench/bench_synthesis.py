@@ -1,0 +1,142 @@
+"""Benchmark of the synthesis (issue 3, item 8), measured side by side in one run.
+
+    python bench/bench_synthesis.py [--quick]
+
+1. Time per Newton iteration — the structured O(N) step (one Riccati sweep: rollout, exact stage
+   derivatives, costates, backward sweep, stage-0 solve, forward pass) against the dense one
+   (``jax.hessian`` of the whole J and a symmetric indefinite solve) at N = 100, 200, 400; the
+   structured one also at 2000 and 4000. Ratio, and the growth exponent in N from a log–log fit.
+   The dense step at N = 2000 is extrapolated from its measured exponent.
+2. Wall time of the full synthesis ``minmaxpid tune examples/paper.toml`` (robust preset):
+   cold (a fresh process: compilation included) and warm (the same call again in-process).
+
+Times are medians of repeated warm calls unless marked cold; the machine's core count is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from minmaxpid import Horizon, load_problem  # noqa: E402
+from minmaxpid._jax import jax, jnp  # noqa: E402
+from minmaxpid.synthesis import Game, riccati, synthesize  # noqa: E402
+from minmaxpid.synthesis.game import dense_newton_step  # noqa: E402
+
+TAU = 1e-3  # the paper's experiment: t_f = 2 s at N = 2000
+
+
+def _game(N):
+    problem = load_problem(ROOT / "examples/paper.toml").replace(horizon=Horizon(TAU * N, N))
+    return Game.from_preset(problem, "robust")
+
+
+def _point(game, seed=0):
+    p = game.problem
+    rng = np.random.default_rng(seed)
+    k = jnp.asarray(p.k0 * (1 + 0.05 * rng.standard_normal(p.loop.n_k)))
+    delta = jnp.asarray(0.01 * rng.standard_normal(p.loop.n_x))
+    phi = jnp.asarray(0.01 * rng.standard_normal((p.horizon.N, p.loop.n_phi)))
+    return (p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(game.P0_array), k, delta, phi)
+
+
+def structured_step(game, args, mu):
+    sw = riccati.sweep(*args, mu)
+    st0 = riccati.stage0(game.problem.loop.n_x, True, sw, args[3], args[5], mu)
+    d_k = -jnp.linalg.solve(st0.H_k, st0.g_k)
+    return riccati.direction(game.problem.loop.n_x, True, sw, st0, d_k)
+
+
+def _median_time(fn, reps):
+    times = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        jax.block_until_ready(fn())
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def newton_table(dense_Ns, structured_Ns, reps):
+    mu = jnp.asarray(30.0)
+    rows = {}
+    for N in sorted(set(dense_Ns) | set(structured_Ns)):
+        game = _game(N)
+        args = _point(game)
+        t_cold = time.perf_counter()
+        jax.block_until_ready(structured_step(game, args, mu))
+        cold = time.perf_counter() - t_cold
+        s = _median_time(lambda: structured_step(game, args, mu), reps)
+        d = None
+        if N in dense_Ns:
+            dense_newton_step(*args, mu, True)  # compile
+            d = _median_time(lambda: dense_newton_step(*args, mu, True), max(1, reps // 2))
+        rows[N] = (s, d, cold)
+        print(f"  N = {N:5d}: structured {s * 1e3:9.1f} ms (first call {cold:6.1f} s)"
+              + (f", dense {d * 1e3:10.1f} ms, ratio {d / s:8.1f}" if d else ""), flush=True)
+    return rows
+
+
+def _exponent(Ns, ts):
+    return float(np.polyfit(np.log(Ns), np.log(ts), 1)[0])
+
+
+def tune_timing():
+    config = ROOT / "examples/paper.toml"
+    out = ROOT / "runs/bench_tune"
+    t = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "minmaxpid", "tune", str(config), "--out",
+                           str(out), "--quiet"], capture_output=True, text=True)
+    cold = time.perf_counter() - t
+    if proc.returncode not in (0, 1):
+        print(proc.stderr[-2000:])
+    problem = load_problem(config)
+    synthesize(problem)  # compile in this process
+    t = time.perf_counter()
+    res = synthesize(problem)
+    warm = time.perf_counter() - t
+    return cold, warm, res
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="smaller sizes, fewer repetitions")
+    ap.add_argument("--no-tune", action="store_true", help="skip the end-to-end synthesis")
+    a = ap.parse_args()
+    print(f"bench_synthesis: {os.cpu_count()} cores, jax {jax.__version__}, "
+          f"{jax.devices()[0].platform}")
+    dense_Ns = (50, 100, 200) if a.quick else (100, 200, 400)
+    structured_Ns = (2000,) if a.quick else (2000, 4000)
+    reps = 3 if a.quick else 5
+    print("Newton iteration (median of warm calls):")
+    rows = newton_table(dense_Ns, structured_Ns, reps)
+    Ns_d = [N for N in rows if rows[N][1]]
+    e_d = _exponent(Ns_d, [rows[N][1] for N in Ns_d])
+    Ns_s = sorted(rows)
+    e_s = _exponent(Ns_s, [rows[N][0] for N in Ns_s])
+    N_big = max(Ns_d)
+    dense_2000 = rows[N_big][1] * (2000 / N_big) ** e_d
+    print(f"growth exponent in N: structured {e_s:.2f}, dense {e_d:.2f}")
+    if 2000 in rows:
+        print(f"N = 2000: structured {rows[2000][0] * 1e3:.1f} ms, dense (extrapolated from "
+              f"N = {N_big} with exponent {e_d:.2f}) {dense_2000:.1f} s, ratio "
+              f"{dense_2000 / rows[2000][0]:.0f}")
+    if not a.no_tune:
+        cold, warm, res = tune_timing()
+        print(f"minmaxpid tune examples/paper.toml: cold {cold:.1f} s (fresh process), warm "
+              f"{warm:.1f} s (same call again in-process); status {res.status}, "
+              f"mu* = {res.mu:.6g}, {len(res.trials)} trials, "
+              f"{sum(t.iterations for t in res.trials)} Newton iterations")
+
+
+if __name__ == "__main__":
+    main()

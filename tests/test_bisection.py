@@ -1,0 +1,79 @@
+"""The μ-bisection (issue 3, item 4): bracket invariants, certified upper end, honest statuses.
+
+The reference for feasibility is independent of the bisection's bookkeeping: the concavity
+threshold of the returned gains at the returned saddle point (a fresh Riccati bisection) must
+lie below the certified μ_u, and every trial recorded as feasible must carry a converged or
+stationary saddle point.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from helpers import joint_game as small_game
+
+from minmaxpid.synthesis import SynthesisOptions, concavity_threshold, synthesize
+from minmaxpid.synthesis.bisection import FEASIBLE
+
+OPTIONS = SynthesisOptions(descent_iterations=10)
+
+
+@pytest.fixture(scope="module")
+def result():
+    game = small_game("robust")
+    return synthesize(game.problem, game=game, options=OPTIONS)
+
+
+def test_bracket_closes_at_a_certified_upper_end(result):
+    assert result.mu is not None and result.saddle is not None, result.reason
+    assert result.status in ("converged", "not a minimum in k"), result.reason
+    assert (result.mu - result.mu_lower) <= OPTIONS.bisection_tol * result.mu
+    assert result.gamma == pytest.approx(math.sqrt(result.mu), rel=1e-15)
+    assert result.saddle.mu == result.mu  # μ_u is a tested point, never a midpoint
+    assert result.saddle.status in FEASIBLE and result.saddle.concave
+
+
+def test_bracket_invariant_over_the_trials(result):
+    for trial in result.trials:
+        lo, hi = trial.bracket
+        assert lo <= hi
+        if trial.feasible:
+            assert trial.status in FEASIBLE and trial.mu >= result.mu
+        elif trial.kind != "bracket":
+            assert trial.mu <= result.mu_lower
+    his = [t.bracket[1] for t in result.trials]
+    los = [t.bracket[0] for t in result.trials]
+    assert all(b <= a for a, b in zip(his, his[1:]))  # μ_u never rises
+    assert all(b >= a for a, b in zip(los, los[1:]))  # μ_l never falls
+
+
+def test_certified_mu_is_feasible_for_the_returned_gains(result):
+    """Independent: a fresh threshold computation at (k*, δ*, φ*) lies below μ_u."""
+    game, s = result.game, result.saddle
+    mu_c = concavity_threshold(game.problem, s.k, phi=s.phi, delta=s.delta, P0=game.P0,
+                               rtol=1e-6)
+    assert mu_c < result.mu
+
+
+def test_initialisation_is_reported(result):
+    info = result.initial
+    assert info["threshold"] > 0 and info["feedthrough_bound"] > 0
+    assert info["descent"]["threshold"] <= info["threshold"]
+    assert result.mu <= 2.0 * info["descent"]["threshold"] * 2 ** OPTIONS.max_doublings
+
+
+def test_no_feasible_mu_is_a_status():
+    """With one Newton iteration to reach 1e-14, no μ can be certified: an honest failure."""
+    from minmaxpid.synthesis import NewtonOptions
+    game = small_game("robust")
+    res = synthesize(game.problem, game=game, options=SynthesisOptions(
+        newton=NewtonOptions(tol=1e-14, max_iterations=1), descend=False, max_doublings=2))
+    assert res.status == "no feasible mu" and res.mu is None and res.saddle is None
+    assert len(res.trials) == 2 and "max iterations" in res.reason
+
+
+def test_bad_options_are_refused():
+    with pytest.raises(ValueError, match="bisection_tol"):
+        SynthesisOptions(bisection_tol=2.0)
