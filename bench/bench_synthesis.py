@@ -95,7 +95,7 @@ def tune_timing():
     out = ROOT / "runs/bench_tune"
     t = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "minmaxpid", "tune", str(config), "--out",
-                           str(out), "--quiet"], capture_output=True, text=True)
+                           str(out)], capture_output=True, text=True)
     cold = time.perf_counter() - t
     if proc.returncode not in (0, 1):
         print(proc.stderr[-2000:])

@@ -11,7 +11,9 @@ The public API (everything else is internal):
 * the discrete closed loop — :func:`simulate`, :class:`Trajectory`, :func:`objective`,
   :class:`UnstableStepError`;
 * exact derivatives — :class:`HyperDual`, :func:`lift`, :func:`jacobian_hessian`,
-  :func:`value_grad_hessian`.
+  :func:`value_grad_hessian`;
+* the synthesis — :func:`synthesize` → :class:`Synthesis` (μ*, gains, worst case, checks),
+  :class:`Game`, :func:`solve_saddle` → :class:`Saddle`, :func:`concavity_threshold`.
 """
 
 from . import _jax  # noqa: F401  (float64 before anything else)
@@ -21,14 +23,18 @@ from .discretize import Trajectory, UnstableStepError, simulate
 from .loop import FaultModel, Gains
 from .objective import Weights, objective
 from .problem import Horizon, Problem, SolverOptions, Task
+from .synthesis import (Game, NewtonOptions, Saddle, Synthesis, SynthesisOptions,
+                        concavity_threshold, solve_saddle, synthesize)
 from .robots import (CylindricalRobot, LagrangianRobot, Planar2LinkRobot, Robot, make_robot,
                      model_constants)
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "ConfigError", "CylindricalRobot", "FaultModel", "Gains", "Horizon", "HyperDual",
-    "LagrangianRobot", "Planar2LinkRobot", "Problem", "Robot", "SolverOptions", "Task",
-    "Trajectory", "UnstableStepError", "Weights", "jacobian_hessian", "lift", "load_problem",
-    "make_robot", "model_constants", "objective", "simulate", "value_grad_hessian",
+    "ConfigError", "CylindricalRobot", "FaultModel", "Gains", "Game", "Horizon", "HyperDual",
+    "LagrangianRobot", "NewtonOptions", "Planar2LinkRobot", "Problem", "Robot", "Saddle",
+    "SolverOptions", "Synthesis", "SynthesisOptions", "Task", "Trajectory", "UnstableStepError",
+    "Weights", "concavity_threshold", "jacobian_hessian", "lift", "load_problem", "make_robot",
+    "model_constants", "objective", "simulate", "solve_saddle", "synthesize",
+    "value_grad_hessian",
 ]

@@ -1,15 +1,27 @@
 """Command line: ``minmaxpid <command> ...`` (also ``python -m minmaxpid``).
 
     minmaxpid simulate CONFIG --out DIR [--N N] [--t-f T]
+    minmaxpid tune CONFIG --out DIR [--preset robust|paper] [--N N] [--t-f T]
+    minmaxpid paper --out DIR [--N N]
 
 ``simulate`` loads and validates a problem file (see :mod:`minmaxpid.config`), checks the
 discrete loop's stability for the initial gains, simulates it with φ = 0, evaluates the objective
 J(k0, φ = 0; μ) of eq. (55) (μ multiplies ‖φ‖², so it plays no role at φ = 0) and writes
 summary.json, trajectory.csv and three figures into DIR (see :mod:`minmaxpid.report.outputs`).
 
-Exit codes: 0 success; 2 invalid input (bad config, unstable step, bad arguments, unwritable
-output): one ``minmaxpid: error: ...`` line on stderr, no traceback, no output files; anything
-else is a bug and keeps its traceback (exit 1). Progress goes to stderr, the result to stdout.
+``tune`` runs the min–max synthesis (:func:`minmaxpid.synthesis.synthesize`) with the preset's
+weights (FORMULATION §10), printing one line per μ trial and per Newton iteration on stderr, and
+writes result.json, report.md, the φ = 0 and worst-case trajectories and Figures 4–7 into DIR
+(see :mod:`minmaxpid.report.synthesis`). ``paper`` runs ``tune`` with both presets on the paper's
+experiment (examples/paper.toml; a copy ships in the package) into DIR/robust and DIR/paper, and
+writes DIR/report.md (and comparison.json) comparing the paper's gains (99) with ours
+(:mod:`minmaxpid.report.paper`).
+
+Exit codes: 0 success (for ``tune``/``paper``: every synthesis converged); 1 the synthesis ran
+but did not converge (files written, their status says why); 2 invalid input (bad config,
+unstable step, bad arguments, unwritable output): one ``minmaxpid: error: ...`` line on stderr,
+no traceback, no output files. A bug keeps its traceback (also exit 1, from Python). Progress goes
+to stderr, the result to stdout. Output folders are written all-or-nothing.
 """
 
 from __future__ import annotations
@@ -169,6 +181,172 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+PRESETS = ("robust", "paper")  # = minmaxpid.synthesis.PRESETS, without importing JAX for --help
+PAPER_CONFIG = "paper.toml"
+
+
+def paper_config() -> Path:
+    """examples/paper.toml of the source tree when run from it, else the package's copy."""
+    repo = Path(__file__).resolve().parents[1] / "examples" / PAPER_CONFIG
+    return repo if repo.is_file() else Path(__file__).resolve().parent / "data" / PAPER_CONFIG
+
+
+class ProgressPrinter:
+    """Turns :func:`synthesize`'s progress events into one stderr line each (plain text, so a
+    log file reads like the terminal): elapsed time, μ trial with its kind and bracket, Newton
+    iteration with J, ‖∇J‖∞, step length and direction."""
+
+    def __init__(self, tag: str = ""):
+        self.t0 = time.perf_counter()
+        self.tag = f"[{tag}] " if tag else ""
+
+    def say(self, message: str) -> None:
+        _progress(f"{self.tag}{time.perf_counter() - self.t0:7.1f} s  {message}")
+
+    def __call__(self, event: dict) -> None:
+        if event.get("event") == "trial":
+            lo, hi = event["bracket"]
+            hi_text = "∞" if not math.isfinite(hi) else f"{hi:.6g}"
+            self.say(f"μ trial {event['step'] + 1} ({event['kind']}): μ = {event['mu']:.6g}, "
+                     f"bracket [{lo:.6g}, {hi_text}]")
+        elif event.get("event") == "newton":
+            self.say(f"  Newton {event['iteration']:2d} at μ = {event['mu']:.6g}: J = "
+                     f"{event['J']:.8g}, ‖∇J‖∞ = {event['grad_inf']:.3e}, α = "
+                     f"{event['alpha']:.3g} ({event['direction']})")
+        elif event.get("event") == "descent step":
+            mu_c = event["mu_c"]
+            self.say(f"  descent evaluation {event['evaluation']:3d}: μ_c = "
+                     + (f"{mu_c:.6g}" if mu_c is not None else "refused (unstable loop)"))
+        elif event.get("event") == "descent":
+            self.say(f"descending the concavity threshold over the gains from the initial "
+                     f"gains' μ_c = {event['mu_c0']:.6g}")
+        else:  # an event this printer does not know yet: its scalar fields
+            fields = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}"
+                               for k, v in event.items() if k != "event"
+                               and isinstance(v, (int, float, str)))
+            self.say(f"{event.get('event', 'progress')}: {fields}")
+
+
+def _check_preset(preset: str) -> str:
+    if preset not in PRESETS:
+        raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {preset!r}")
+    return preset
+
+
+def _load_checked(config, args):
+    """The problem file with --N/--t-f applied and the initial gains' step checked."""
+    from .config import load_problem
+
+    problem = _apply_horizon_overrides(load_problem(config), args)
+    h = problem.horizon
+    try:
+        problem.check_stability()
+    except ValueError as err:  # UnstableStepError: say which file and horizon it was
+        raise type(err)(f"{config} (t_f = {h.t_f:g} s, N = {h.N}): {err}") from None
+    return problem
+
+
+def _tune(problem, preset: str, config: str, printer: ProgressPrinter):
+    """Synthesis + responses + result record (nothing written yet)."""
+    from .report.synthesis import responses, synthesis_record
+    from .synthesis import synthesize
+
+    h = problem.horizon
+    printer.say(f"{problem.robot.name}, n = {problem.n}, t_f = {h.t_f:g} s, N = {h.N} "
+                f"(τ = {h.tau:.4g} s), preset {preset}: compiling, Proposition 1 and the initial "
+                "gains' concavity threshold first")
+    t0 = time.perf_counter()
+    result = synthesize(problem, preset, progress=printer)
+    synthesis_s = time.perf_counter() - t0
+    mu = "n/a" if result.mu is None else f"{result.mu:.6g}"
+    printer.say(f"synthesis: {result.status} (μ = {mu}, "
+                f"{len(result.trials)} μ trials, {synthesis_s:.1f} s): {result.reason}")
+    t0 = time.perf_counter()
+    trajectories = responses(result)
+    record = synthesis_record(result, trajectories, config=config, version=_version(),
+                              timing={"synthesis_s": synthesis_s,
+                                      "responses_s": time.perf_counter() - t0})
+    return result, trajectories, record
+
+
+def _tune_paragraph(record: dict, out_dir: Path) -> str:
+    g = record["gains"]
+    gains = ("no tuned gains" if g is None else
+             f"K_P = {_fmt_vec(g['K_P'])}, K_D = {_fmt_vec(g['K_D'])}, K_I = {_fmt_vec(g['K_I'])}")
+    mu = "n/a" if record["mu"] is None else f"{record['mu']:.6g}"
+    J = "n/a" if record["J"] is None else f"{record['J']:.6g}"
+    return (f"{record['problem']['robot']['model']}, {record['preset']} preset: status "
+            f"{record['status']} ({record['reason']}); μ = {mu}, J* = {J}; {gains}. "
+            f"Results in {out_dir}/.")
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    """``minmaxpid tune``: see the module docstring."""
+    t_start = time.perf_counter()
+    preset = _check_preset(args.preset)
+    out_dir = Path(args.out)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise NotADirectoryError(f"--out {out_dir}: exists and is not a directory")
+    from .report.synthesis import write_tune
+
+    problem = _load_checked(args.config, args)
+    printer = ProgressPrinter()
+    result, trajectories, record = _tune(problem, preset, str(args.config), printer)
+    record["timing"]["total_s"] = time.perf_counter() - t_start
+    printer.say(f"writing {out_dir}/")
+    write_tune(out_dir, result, trajectories, record)
+    print(_tune_paragraph(record, out_dir))
+    return 0 if result.status == "converged" else 1
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    """``minmaxpid paper``: both presets on the paper's experiment, and the comparison."""
+    t_start = time.perf_counter()
+    out_dir = Path(args.out)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise NotADirectoryError(f"--out {out_dir}: exists and is not a directory")
+    from .report.outputs import write_json
+    from .report.paper import PAPER_MU, comparison, paper_markdown
+    from .report.synthesis import TUNE_FILES, build_tune, write_tree
+
+    config = paper_config()
+    problem = _load_checked(config, args)
+    runs = {}
+    for preset in ("robust", "paper"):
+        t0 = time.perf_counter()
+        result, trajectories, record = _tune(problem, preset, str(config), ProgressPrinter(preset))
+        record["timing"]["total_s"] = time.perf_counter() - t0
+        runs[preset] = (result, trajectories, record)
+    _progress("comparing with the paper's gains (99)")
+    table = comparison(problem, {p: r[0] for p, r in runs.items()})
+    total_s = time.perf_counter() - t_start
+
+    def build(tmp: Path) -> None:
+        for preset, (result, trajectories, record) in runs.items():
+            (tmp / preset).mkdir()
+            build_tune(tmp / preset, result, trajectories, record)
+        (tmp / "report.md").write_text(
+            paper_markdown(table, {p: r[2] for p, r in runs.items()}, total_s), encoding="utf-8")
+        write_json(tmp / "comparison.json", {"rows": table, "paper_mu": PAPER_MU,
+                                             "config": str(config), "total_s": total_s})
+
+    _progress(f"writing {out_dir}/")
+    write_tree(out_dir, build, stale=tuple(f"{p}/{f}" for p in runs for f in TUNE_FILES))
+    # (report.md and comparison.json at the top are always rewritten)
+    for preset in runs:
+        print(_tune_paragraph(runs[preset][2], out_dir / preset))
+    print(f"Comparison with the paper's gains (99): {out_dir / 'report.md'}")
+    return 0 if all(r[0].status == "converged" for r in runs.values()) else 1
+
+
+def _horizon_flags(parser: argparse.ArgumentParser, t_f: bool = True) -> None:
+    parser.add_argument("--N", metavar="N", type=int, default=None,
+                        help="number of steps, overrides [horizon] N")
+    if t_f:
+        parser.add_argument("--t-f", metavar="T", dest="t_f", type=float, default=None,
+                            help="final time in s, overrides [horizon] t_f")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=PROG, description="Min-max tuning of decentralised PID gains of robot manipulators "
@@ -182,16 +360,37 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("config", metavar="CONFIG",
                      help="TOML problem file (e.g. examples/paper.toml)")
     sim.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
-    sim.add_argument("--N", metavar="N", type=int, default=None,
-                     help="number of steps, overrides [horizon] N")
-    sim.add_argument("--t-f", metavar="T", dest="t_f", type=float, default=None,
-                     help="final time in s, overrides [horizon] t_f")
+    _horizon_flags(sim)
     sim.set_defaults(func=cmd_simulate)
+
+    tune = sub.add_parser(
+        "tune", help="tune the PID gains by the min-max synthesis (mu-bisection, Newton)",
+        description="Load CONFIG, find the smallest L2-gain weight mu with a saddle point of the "
+                    "game and its gains, and write result.json, report.md, the nominal and "
+                    "worst-case trajectories and Figures 4-7 into DIR. Exit code 1 when the "
+                    "synthesis did not converge (the files say why).")
+    tune.add_argument("config", metavar="CONFIG",
+                      help="TOML problem file (e.g. examples/paper.toml)")
+    tune.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    tune.add_argument("--preset", metavar="PRESET", default="robust",
+                      help="robust (default: uncertain initial state, cheap control) or paper "
+                           "(Q = R = I, the paper's Problem 1)")
+    _horizon_flags(tune)
+    tune.set_defaults(func=cmd_tune)
+
+    paper = sub.add_parser(
+        "paper", help="reproduce the paper's experiment with both presets and compare",
+        description="Run tune with both presets on the paper's experiment (examples/paper.toml) "
+                    "into DIR/paper and DIR/robust, and write DIR/report.md comparing the "
+                    "paper's gains (99) with ours.")
+    paper.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    _horizon_flags(paper, t_f=False)
+    paper.set_defaults(func=cmd_paper, t_f=None)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status (0 ok, 2 invalid input)."""
+    """Run the command line; returns the exit status (0 ok, 1 not converged, 2 invalid input)."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

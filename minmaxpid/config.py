@@ -10,7 +10,7 @@ Schema (tables and keys; ``*`` = required; every other key has the default shown
     [horizon]     t_f (s, 2.0), N (int ≥ 4, 2000), scheme ("ab4" | "rk4", "ab4")
     [weights]     Q, R (number, [n] diagonal or [n, n] matrix; 1.0 = the paper's identity)
     [solver]      newton_tol (1e-4), bisection_tol (1e-3), max_newton_iterations (50),
-                  max_bisection_steps (60)
+                  max_bisection_steps (60), descent_iterations (20; 0 = no threshold descent)
 
 Numbers may be written as strings in a tiny, safe expression language: numeric literals, the
 name ``pi``, unary ± and the operators + − * / (``"pi/2"``, ``"-pi/4"``, ``"2*pi/3"``,
@@ -49,7 +49,7 @@ _SCHEMA: dict[str, dict[str, Any]] = {
     "horizon": {"t_f": 2.0, "N": 2000, "scheme": "ab4"},
     "weights": {"Q": 1.0, "R": 1.0},
     "solver": {"newton_tol": 1e-4, "bisection_tol": 1e-3, "max_newton_iterations": 50,
-               "max_bisection_steps": 60},
+               "max_bisection_steps": 60, "descent_iterations": 20},
 }
 _REQUIRED_TABLES = ("robot", "task", "gains")
 # Longest expression string accepted: keeps the evaluator's work trivially bounded.

@@ -5,6 +5,11 @@
     plot_torques(traj, path)     applied torque/force τ_j(t) = u_j + g_j(q)   (Figure 6)
     plot_faults(traj, path)      fault channels φ_p, φ_v (piecewise constant) (Figure 7)
 
+``plot_positions``, ``plot_errors`` and ``plot_torques`` take ``label`` (the main line's legend
+entry) and ``overlay``, a mapping label -> Trajectory drawn over it in other styles (e.g. the
+initial gains and the worst case beside the tuned response); the overlaid trajectories share the
+main one's joints and may have their own time grid.
+
 One panel per joint (per channel for the faults), stacked over a shared time axis. Units follow
 the joint type: rad and N·m for a revolute joint, m and N for a prismatic one. The figures are
 :class:`matplotlib.figure.Figure` objects drawn on an Agg canvas, so nothing touches pyplot's
@@ -14,7 +19,7 @@ global state or needs a display. Every function saves the figure to ``path`` and
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -32,6 +37,11 @@ DPI = 150
 _PANEL_SIZE = (7.0, 2.1)  # width, height per panel (inches)
 _LINE = dict(color="#1f4e9a", linewidth=1.6)
 _REFERENCE = dict(color="#c0392b", linewidth=1.3, linestyle="--")
+_OVERLAY = (  # styles of overlaid trajectories, in order
+    dict(color="0.45", linewidth=1.2, linestyle=":"),
+    dict(color="#e67e22", linewidth=1.3, linestyle="-."),
+    dict(color="#8e44ad", linewidth=1.2, linestyle=(0, (5, 2))),
+)
 _UNITS = {  # joint type -> (position, velocity, effort) units
     REVOLUTE: ("rad", "rad/s", "N·m"),
     PRISMATIC: ("m", "m/s", "N"),
@@ -70,6 +80,18 @@ def _figure(rows: int, cols: int = 1, title: str = "") -> tuple[Figure, np.ndarr
     return fig, axes
 
 
+def _overlays(overlay: Mapping[str, "Trajectory"] | None,
+              n: int) -> list[tuple[str, "Trajectory", dict]]:
+    """(label, trajectory, line style) for each overlaid trajectory; checks the joint count."""
+    items = list((overlay or {}).items())
+    if len(items) > len(_OVERLAY):
+        raise ValueError(f"overlay takes at most {len(_OVERLAY)} trajectories, got {len(items)}")
+    for label, other in items:
+        if other.n != n:
+            raise ValueError(f"overlay {label!r} must have {n} joints, got {other.n}")
+    return [(label, other, style) for (label, other), style in zip(items, _OVERLAY)]
+
+
 def _finish(fig: Figure, axes: np.ndarray, path: str | os.PathLike) -> Figure:
     for column in axes.T:
         visible = [ax for ax in column if ax.get_visible()]
@@ -83,20 +105,25 @@ def _finish(fig: Figure, axes: np.ndarray, path: str | os.PathLike) -> Figure:
 
 def plot_positions(traj: "Trajectory", path: str | os.PathLike, *,
                    joint_types: Sequence[str] | None = None,
-                   title: str = "Joint positions") -> Figure:
+                   title: str = "Joint positions", label: str | None = None,
+                   overlay: Mapping[str, "Trajectory"] | None = None) -> Figure:
     """q_j(t) (solid) and the set-point q_dj (dashed), one panel per joint (paper's Figure 4).
 
     Args:
         traj: a :class:`~minmaxpid.discretize.Trajectory` (t [N+1], q [N+1, n], q_d [n]).
         path: where to save the PNG.
         joint_types: 'revolute'/'prismatic' per joint, for the units (rad or m).
+        label: legend entry of ``traj`` (default $q_j$).  overlay: label -> Trajectory, drawn over.
     """
     n = traj.n
     units = _units(joint_types, n, 0)
+    others = _overlays(overlay, n)
     fig, axes = _figure(n, title=title)
     q = traj.q
     for j, ax in enumerate(axes[:, 0]):
-        ax.plot(traj.t, q[:, j], label=f"$q_{{{j + 1}}}$", **_LINE)
+        for name, other, style in others:
+            ax.plot(other.t, other.q[:, j], label=name, **style)
+        ax.plot(traj.t, q[:, j], label=label or f"$q_{{{j + 1}}}$", **_LINE)
         ax.axhline(traj.q_d[j], label=f"$q_{{d{j + 1}}}$ = {traj.q_d[j]:.4g} {units[j]}",
                    **_REFERENCE)
         ax.set_ylabel(f"$q_{{{j + 1}}}$ ({units[j]})", fontsize=9.5)
@@ -107,13 +134,16 @@ def plot_positions(traj: "Trajectory", path: str | os.PathLike, *,
 
 def plot_errors(traj: "Trajectory", path: str | os.PathLike, *,
                 joint_types: Sequence[str] | None = None,
-                title: str = "Position errors") -> Figure:
+                title: str = "Position errors", label: str | None = None,
+                overlay: Mapping[str, "Trajectory"] | None = None) -> Figure:
     """Position errors q̂_j(t) = q_j(t) − q_dj, one panel per joint (paper's Figure 5).
 
-    A shaded band marks ±2 % of the initial error (the settling band of the summary).
+    A shaded band marks ±2 % of the initial error of ``traj`` (the settling band of the summary).
+    ``label``, ``overlay``: as for :func:`plot_positions`.
     """
     n = traj.n
     units = _units(joint_types, n, 0)
+    others = _overlays(overlay, n)
     fig, axes = _figure(n, title=title)
     q_hat = traj.q_hat
     for j, ax in enumerate(axes[:, 0]):
@@ -122,7 +152,9 @@ def plot_errors(traj: "Trajectory", path: str | os.PathLike, *,
             ax.axhspan(-band, band, color="#27ae60", alpha=0.15, linewidth=0,
                        label="±2 % of the initial error")
         ax.axhline(0.0, color="0.3", linewidth=0.8)
-        ax.plot(traj.t, q_hat[:, j], label=f"$\\hat q_{{{j + 1}}}$", **_LINE)
+        for name, other, style in others:
+            ax.plot(other.t, other.q_hat[:, j], label=name, **style)
+        ax.plot(traj.t, q_hat[:, j], label=label or f"$\\hat q_{{{j + 1}}}$", **_LINE)
         ax.set_ylabel(f"$\\hat q_{{{j + 1}}}$ ({units[j]})", fontsize=9.5)
         ax.set_title(f"{_joint_label(j, joint_types)}: final error {q_hat[-1, j]:.3g} {units[j]}",
                      fontsize=9.5, loc="left")
@@ -132,14 +164,23 @@ def plot_errors(traj: "Trajectory", path: str | os.PathLike, *,
 
 def plot_torques(traj: "Trajectory", path: str | os.PathLike, *,
                  joint_types: Sequence[str] | None = None,
-                 title: str = "Applied joint torques and forces") -> Figure:
-    """Applied effort τ_j(t) = u_j + g_j(q) (PID plus gravity compensation, eq. 11; Figure 6)."""
+                 title: str = "Applied joint torques and forces", label: str | None = None,
+                 overlay: Mapping[str, "Trajectory"] | None = None) -> Figure:
+    """Applied effort τ_j(t) = u_j + g_j(q) (PID plus gravity compensation, eq. 11; Figure 6).
+
+    ``label``, ``overlay``: as for :func:`plot_positions` (the title's peak is that of ``traj``).
+    """
     n = traj.n
     units = _units(joint_types, n, 2)
+    others = _overlays(overlay, n)
     fig, axes = _figure(n, title=title)
     for j, ax in enumerate(axes[:, 0]):
         ax.axhline(0.0, color="0.3", linewidth=0.8)
-        ax.plot(traj.t, traj.tau[:, j], **_LINE)
+        for name, other, style in others:
+            ax.plot(other.t, other.tau[:, j], label=name, **style)
+        ax.plot(traj.t, traj.tau[:, j], label=label, **_LINE)
+        if others or label:
+            ax.legend(loc="best", fontsize=8, framealpha=0.9)
         force = joint_types is not None and joint_types[j] == PRISMATIC
         symbol = "F" if force else "\\tau"
         ax.set_ylabel(f"${symbol}_{{{j + 1}}}$ ({units[j]})", fontsize=9.5)

@@ -14,13 +14,15 @@ it the continuation can end on a branch of lazy gains whose floor is far above �
 trial is twice the threshold of the gains reached (so that Newton starts concave), doubled until
 feasible.
 
-Steps. Each trial μ is warm-started from the last feasible saddle point. A warm start is only
-useful if it is concave at the trial μ, so the trial is the bisection midpoint when that lies
-above the warm start's own threshold μ_c, and otherwise the continuation point
-μ_c + ½(μ_u − μ_c) (still a valid upper-end candidate, it moves the gains towards lower μ_c).
-A trial that loses concavity from a concave start is infeasible (detected at once, not after
-max iterations). Stop at (μ_u − μ_l)/μ_u ≤ bisection_tol; report the feasible upper end μ_u,
-never an untested midpoint.
+Steps. Each trial μ (the bisection midpoint) starts from the last feasible saddle point if
+that is concave at μ, else from the known start with the lowest concavity threshold μ_c (the
+threshold-descent point, or an earlier saddle point). A saddle point minimises J*(k), which does
+not see the concavity wall from inside (a wall direction with no forcing, e.g. the feed-through
+of high-frequency velocity faults, leaves J* finite up to it), so saddle points often sit just
+inside their own threshold and cannot warm-start a lower μ. A trial that loses concavity from a
+concave start is infeasible, at once; a midpoint below every known start's threshold is
+infeasible too (no known gains start concave there). Both are local statements. Stop at
+(μ_u − μ_l)/μ_u ≤ bisection_tol; report the feasible upper end μ_u, never an untested midpoint.
 """
 
 from __future__ import annotations
@@ -49,7 +51,8 @@ class Trial:
 
     mu: float
     feasible: bool
-    kind: str               # "bracket", "bisection" or "continuation"
+    kind: str               # "bracket", "bisection" (warm start) or "restart" (from the
+                            # start with the lowest threshold)
     status: str
     iterations: int
     reason: str
@@ -102,7 +105,7 @@ class SynthesisOptions:
     max_doublings: int = 12
     first_trial: float = 2.0
     descend: bool = True
-    descent_iterations: int = 15
+    descent_iterations: int = 20
 
     def __post_init__(self):
         if not (0 < self.bisection_tol < 1):
@@ -112,7 +115,8 @@ class SynthesisOptions:
     def from_problem(cls, problem) -> "SynthesisOptions":
         s = problem.solver
         return cls(NewtonOptions(tol=s.newton_tol, max_iterations=s.max_newton_iterations),
-                   s.bisection_tol, s.max_bisection_steps)
+                   s.bisection_tol, s.max_bisection_steps, descend=s.descent_iterations > 0,
+                   descent_iterations=max(1, s.descent_iterations))
 
 
 def _threshold(game: Game, point, mu_ref: float) -> float:
@@ -159,7 +163,8 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
     if options.descend:
         if progress is not None:
             progress({"event": "descent", "mu_c0": mu_c0})
-        descent = descend_threshold(game, max_iterations=options.descent_iterations)
+        descent = descend_threshold(game, max_iterations=options.descent_iterations,
+                                    progress=progress)
         k_start, mu_start = descent.k, descent.mu_c
         info["descent"] = {"gains": descent.k.tolist(), "threshold": descent.mu_c,
                            "evaluations": descent.evaluations, "message": descent.message}
@@ -194,19 +199,28 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
                          f"{trials[-1].status}: {trials[-1].reason}", game.preset, game, None, None,
                          lo, None, tuple(trials), info, time.perf_counter() - t0)
 
+    # Starts known to be good: the threshold-descent point and every feasible saddle point,
+    # each with its own concavity threshold μ_c (the smallest μ it can start from).
+    pool = [(mu_start, start)]
     for _ in range(options.max_bisection_steps):
         if (hi - lo) <= options.bisection_tol * hi:
             break
         warm = (best.k, best.delta, best.phi)
-        mu_c = _threshold(game, warm, best.mu)
+        if all(point is not warm for _, point in pool):
+            pool.append((_threshold(game, warm, best.mu), warm))
         mid = 0.5 * (lo + hi)
-        if mid > mu_c * (1.0 + 1e-3):
-            run(mid, warm, "bisection")
-        else:
-            # Continuation; once the warm start sits at its own threshold (the branch's floor),
-            # the trial just below μ_u closes the bracket (it cannot start concave).
-            run(min(max(mid, mu_c + 0.5 * (hi - mu_c)), hi * (1.0 - 0.9 * options.bisection_tol)),
-                warm, "continuation")
+        # The latest saddle point if it starts concave (closest to the answer), else the start
+        # with the lowest threshold; with none below mid, no known gains are concave there.
+        usable = [(m, point) for m, point in pool if m < mid * (1.0 - 1e-6)]
+        if not usable:
+            lo = mid
+            trials.append(Trial(mid, False, "bisection", "lost concavity", 0,
+                                f"no known gains start concave at this μ (lowest threshold of "
+                                f"the starts: {min(m for m, _ in pool):.6g})", (lo, hi), 0.0))
+            continue
+        m_warm = next(m for m, point in pool if point is warm)
+        point = warm if m_warm < mid * (1.0 - 1e-6) else min(usable, key=lambda e: e[0])[1]
+        run(mid, point, "bisection" if point is warm else "restart")
     closed = (hi - lo) <= options.bisection_tol * hi
     if not closed:
         status, reason = "bracket not closed", (f"after {len(trials)} trials μ ∈ [{lo:.6g}, "

@@ -82,12 +82,13 @@ def _top_direction(game: Game, sw, mu_c: float, iterations: int = 4):
     return v_delta, v_phi
 
 
-def descend_threshold(game: Game, k=None, *, max_iterations: int = 40) -> ThresholdDescent:
+def descend_threshold(game: Game, k=None, *, max_iterations: int = 40,
+                      progress=None) -> ThresholdDescent:
     """Minimise μ_c(k) (the maximiser's concavity threshold at (δ, φ) = 0) from k.
 
     Args:
         game: the game.  k: [n_k] start (default: the initial gains).
-        max_iterations: L-BFGS-B iterations.
+        max_iterations: L-BFGS-B iterations.  progress: called with a dict per evaluation.
     Returns:
         :class:`ThresholdDescent` (never worse than the start).
     """
@@ -117,6 +118,9 @@ def descend_threshold(game: Game, k=None, *, max_iterations: int = 40) -> Thresh
             mu_c = max(float(curv), 1e-300)  # Rayleigh quotient at the top eigenvector, vᵀMv = 1
             out = (math.log(mu_c), np.asarray(g) * k / mu_c)  # d log μ_c / d log k
         cache[key] = out
+        if progress is not None:
+            progress({"event": "descent step", "evaluation": len(cache),
+                      "mu_c": float(np.exp(out[0])) if out[0] < 1e11 else None})
         return out
 
     theta0 = np.log(k_start)

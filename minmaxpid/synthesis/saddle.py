@@ -36,7 +36,7 @@ from .linesearch import StepRejected, wolfe_search
 
 LM_FLOOR = 1e-6        # H_k eigenvalues below LM_FLOOR·max|eig| count as (nearly) singular
 ROUNDOFF = 1e-13            # relative size of a Newton decrement float64 cannot resolve
-STALL = 6                   # iterations without a 10 % fall of ‖∇J‖∞ count as a stall
+STALL = 6                   # iterations without progress in ‖∇J‖∞ or in J* count as a stall
 
 
 @dataclasses.dataclass(frozen=True)
@@ -198,7 +198,7 @@ class _Game:
         st0 = riccati.stage0(self.n_x, self.game.with_delta, sw, self.P0, delta, self.mu)
         return sw, st0, _measure(self.game, sw, st0)
 
-    def inner(self, k, delta, phi, tol: float, max_steps: int = 20) -> _Point:
+    def inner(self, k, delta, phi, tol: float, max_steps: int = 12) -> _Point:
         """max over (δ, φ) at fixed k by Newton ascent (concave when μ is feasible)."""
         with_delta = self.game.with_delta
         for j in range(max_steps):
@@ -218,7 +218,8 @@ class _Game:
             # Newton decrement at round-off level: the tolerance is below what float64 resolves.
             if not dm0 < -ROUNDOFF * max(1.0, abs(m0)):
                 return _Point(k, delta, phi, sw, st0, c, j + 1, None)
-            ls = wolfe_search(minus_J, m0, dm0, c1=self.options.c1, c2=self.options.c2)
+            ls = wolfe_search(minus_J, m0, dm0, c1=self.options.c1, c2=self.options.c2,
+                              max_evaluations=10)
             if ls.status == "failed":
                 return _Point(k, delta, phi, sw, st0, c, j + 1,
                               f"the maximiser's line search failed: {ls.reason}")
@@ -351,6 +352,8 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
                                           "grad_inf_phi", "min_pivot", "stage0_max_eig",
                                           "min_eig_reduced_hessian")}
         checks["active_bounds"] = c.get("active_bounds", [])
+        checks["max_abs_eig_reduced_hessian"] = c.get("max_abs_eig_reduced_hessian")
+        checks["lm_floor"] = LM_FLOOR
         return Saddle(status, reason, float(mu), np.asarray(pt.k), np.asarray(pt.delta),
                       np.asarray(pt.phi), c["J"], checks, tuple(history),
                       time.perf_counter() - t0)
@@ -379,11 +382,12 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
             return result("not a minimum in k", f"stationary (‖∇J‖∞ = {c['grad_inf']:.3g}) but the "
                           f"reduced Hessian in k has eigenvalue {lam_min:.3g} (≤ 0 or nearly "
                           "singular): not a local minimum of max J over the gains", pt)
-        if it >= STALL and c["grad_inf"] > 0.9 * min(h.grad_inf for h in history[-STALL:-1]):
+        if it >= STALL and c["grad_inf"] > 0.9 * min(h.grad_inf for h in history[-STALL:]) \
+                and history[-STALL].J - c["J"] <= 1e-6 * abs(c["J"]):
             history.append(Iteration(**record))
-            return result("line search failed", f"stalled: ‖∇J‖∞ = {c['grad_inf']:.3g} has not "
-                          f"fallen by 10 % in {STALL - 1} iterations (steps blocked by the "
-                          "stability region or a flat direction)", pt)
+            return result("line search failed", f"stalled: in {STALL} iterations neither "
+                          f"‖∇J‖∞ (now {c['grad_inf']:.3g}) fell by 10 % nor max J by 10⁻⁶ "
+                          "(steps blocked by the stability region or a flat direction)", pt)
         if it == options.max_iterations:
             history.append(Iteration(**record))
             return result("max iterations", f"{it} iterations without ‖∇J‖∞ ≤ {options.tol:g} "
@@ -406,8 +410,9 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
 
         dm0 = float(base.stage0.g_k @ d_k)
         alpha_max = _alpha_to_bounds(base.k, d_k, lo, hi)
+        # Each trial solves the maximiser's problem: keep the search short.
         ls = wolfe_search(merit, c["J"], dm0, alpha0=alpha_max, alpha_max=alpha_max,
-                          c1=options.c1, c2=options.c2) if dm0 < 0 else None
+                          c1=options.c1, c2=options.c2, max_evaluations=12) if dm0 < 0 else None
         kind = "newton" if nu == 0.0 else ("trust region" if active else "levenberg-marquardt")
         if ls is None or ls.status == "failed":
             why = ls.reason if ls is not None else f"the gain step is not a descent direction " \

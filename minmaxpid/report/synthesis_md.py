@@ -1,0 +1,232 @@
+"""report.md of a synthesis run, written from the JSON-ready record of :mod:`.synthesis`.
+
+    tune_markdown(record) -> str
+
+Sections: status in plain words; what was solved (preset, weights, P0, horizon); the result (μ*,
+γ*, J*, gains, checks with pass/fail, worst case); the μ-bisection; the Newton iterations at the
+final μ; Proposition 1 for the initial gains; responses (φ = 0) of the initial and tuned gains;
+figures. Also the small table and number helpers shared with :mod:`.paper`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+__all__ = ["STATUS_WORDS", "fmt", "fmt_vec", "md_table", "tune_markdown"]
+
+STATUS_WORDS = {
+    "converged": "The μ-bisection closed and the saddle point at the certified μ passes every "
+                 "check: the tuned gains are a verified local min–max solution.",
+    "not a minimum in k": "The μ-bisection closed at a stationary point where the faults' "
+                          "problem is concave (so μ is certified), but the reduced Hessian in the "
+                          "gains is not positive definite: the gains are not a verified local "
+                          "minimum of the worst-case cost.",
+    "bracket not closed": "The bisection used its maximum number of trials before the μ bracket "
+                          "was narrow enough: the μ reported is the smallest certified one found, "
+                          "not a verified μ*.",
+    "no feasible mu": "No μ tried gave a saddle point: there are no tuned gains.",
+}
+CHECKS = (  # key, what it tests, criterion
+    ("grad_inf", "stationarity, ‖∇J‖∞ (test (51), function-space scale)", "≤ newton_tol"),
+    ("grad_inf_k", "  of which the gains' block", ""),
+    ("grad_inf_delta", "  of which the initial-offset block", ""),
+    ("grad_inf_phi", "  of which the faults' block", ""),
+    ("min_pivot", "concavity in φ: smallest eigenvalue of −Q_φφ(i)/τ", "> 0"),
+    ("stage0_max_eig", "concavity in δ: largest eigenvalue of V_xx(0) − 2μP0", "< 0"),
+    ("min_eig_reduced_hessian", "minimum in k: smallest eigenvalue of the reduced Hessian",
+     "> 10⁻⁶·max|eig| (not nearly singular)"),
+)
+
+
+def fmt(value: Any, spec: str = ".6g") -> str:
+    """A number for a table; None/NaN as "n/a", booleans as yes/no."""
+    if value is None:
+        return "n/a"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, float)):
+        return format(value, spec) if math.isfinite(value) else "n/a"
+    return str(value)
+
+
+def fmt_vec(values: Sequence[Any] | None, spec: str = ".4g", unit: str = "") -> str:
+    if values is None:
+        return "n/a"
+    return "(" + ", ".join(fmt(v, spec) for v in values) + ")" + (f" {unit}" if unit else "")
+
+
+def md_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    cells = lambda row: "| " + " | ".join(str(c).replace("|", "\\|") for c in row) + " |"
+    return "\n".join([cells(header), cells(["---"] * len(header))] + [cells(r) for r in rows])
+
+
+def _matrix(m) -> str:
+    """diag(...) for a diagonal matrix, else the rows."""
+    if m is None:
+        return "none (no initial-state player, δ ≡ 0)"
+    diagonal = all(m[i][j] == 0.0 for i in range(len(m)) for j in range(len(m)) if i != j)
+    if diagonal:
+        d = [m[i][i] for i in range(len(m))]
+        return f"{fmt(d[0], 'g')}·I" if len(set(d)) == 1 else "diag" + fmt_vec(d, "g")
+    return "[" + "; ".join(", ".join(fmt(v, "g") for v in row) for row in m) + "]"
+
+
+def _solved(r: Mapping[str, Any]) -> list[str]:
+    p = r["problem"]
+    rob = p["robot"]
+    game = ("J(k, φ, δ; μ) = τ Σ_{i<N} (q̂ᵢᵀQq̂ᵢ + uᵢᵀRuᵢ − μ‖φᵢ‖²) − μ δᵀP0δ, x₀ = x̄₀ + δ"
+            if p["with_delta"] else "J(k, φ; μ) = τ Σ_{i<N} (q̂ᵢᵀQq̂ᵢ + uᵢᵀRuᵢ − μ‖φᵢ‖²) "
+            "(the paper's Problem 1, eqs. 55–56)")
+    g = r["initial"]["gains"]
+    players = "the faults φ and the initial offset δ" if p["with_delta"] else "the faults φ"
+    return [
+        "## What was solved", "",
+        f"min over the gains k, max over {players} of {game}; μ* is the smallest μ for which "
+        "the maximiser's problem is strictly concave at the saddle point (FORMULATION §6, §10).",
+        "",
+        md_table(["item", "value"], [
+            ["preset", f"`{r['preset']}`"],
+            ["robot", f"{rob['model']} ({rob['n']} joints: {', '.join(rob['joint_types'])})"],
+            ["Q (on q̂)", _matrix(p["Q"])], ["R (on u)", _matrix(p["R"])],
+            ["P0 (on δ)", _matrix(p["P0"])],
+            ["horizon", f"t_f = {fmt(p['t_f'], 'g')} s, N = {p['N']}, τ = "
+                        f"{fmt(p['tau'] * 1e3, '.4g')} ms, {p['scheme']}"],
+            ["task", f"q0 = {fmt_vec(p['task']['q0'])}, q_d = {fmt_vec(p['task']['qd'])}"],
+            ["initial gains", f"K_P = {fmt_vec(g['K_P'], 'g')}, K_D = {fmt_vec(g['K_D'], 'g')}, "
+                              f"K_I = {fmt_vec(g['K_I'], 'g')}"],
+            ["tolerances", ", ".join(f"{k} = {v}" for k, v in p["solver"].items())],
+            ["config", f"`{p['config']}`" if p["config"] else "n/a"],
+        ]), ""]
+
+
+def _result(r: Mapping[str, Any]) -> list[str]:
+    lines = ["## Result", ""]
+    lines += [md_table(["quantity", "value"], [
+        ["μ (certified upper end μ_u)", fmt(r["mu"])], ["γ = √μ", fmt(r["gamma"])],
+        ["μ lower end of the bracket", fmt(r["mu_lower"])],
+        ["J* (game value at the saddle point)", fmt(r["J"])],
+        ["final saddle solve", f"{fmt(r['saddle_status'])}: {fmt(r['saddle_reason'])}"]]), ""]
+    if r["gains"] is None:
+        return lines + ["No saddle point was found, so there are no tuned gains.", ""]
+    g, g0 = r["gains"], r["initial"]["gains"]
+    rows = [[j + 1] + [f"{fmt(g0[key][j], '.6g')} → **{fmt(g[key][j], '.6g')}**"
+                       for key in ("K_P", "K_D", "K_I")] for j in range(len(g["K_P"]))]
+    lines += ["Gains, initial → tuned:", "", md_table(["joint", "K_P", "K_D", "K_I"], rows), ""]
+    tol = r["problem"]["solver"]["newton_tol"]
+    rows = []
+    for key, what, criterion in CHECKS:
+        verdict = r["checks_pass"].get(key, "")
+        verdict = "" if verdict == "" else ("n/a" if verdict is None else
+                                            ("pass" if verdict else "**FAIL**"))
+        rows.append([what, fmt(r["checks"].get(key), ".4g"),
+                     criterion.replace("newton_tol", fmt(tol, "g")), verdict])
+    lines += ["Checks at the saddle point:", "",
+              md_table(["check", "value", "criterion", "verdict"], rows), ""]
+    w = r["worst_case"]
+    lines += ["Worst case at μ_u (trajectory and φ* in "
+              f"[`{w['phi_file']}`]({w['phi_file']})): δ* = q̂ {fmt_vec(w['delta_q_hat'])}, "
+              f"q̇ {fmt_vec(w['delta_dq'])}, v {fmt_vec(w['delta_v'])}; peak |φ*| per channel "
+              f"{fmt_vec(w['phi_max_abs'])}; τΣ‖φ*‖² = {fmt(w['phi_energy'], '.4g')}, δ*ᵀP0δ* = "
+              f"{fmt(w['delta_energy'], '.4g')}, τΣ‖z‖² = {fmt(w['performance'], '.4g')} "
+              f"(z = (Q^½q̂, R^½u)), so τΣ‖z‖² − μ(τΣ‖φ*‖² + δ*ᵀP0δ*) = "
+              f"{fmt(w['J_from_trajectory'], '.8g')} (J* = {fmt(r['J'], '.8g')}).", ""]
+    return lines
+
+
+def _bisection(r: Mapping[str, Any]) -> list[str]:
+    def bracket(b):
+        return f"[{fmt(b[0])}, {'∞' if b[1] is None else fmt(b[1])}]"
+
+    rows = [[t["step"], fmt(t["mu"], ".6g"), t["kind"], "yes" if t["feasible"] else "no",
+             t["status"], t["newton_iterations"], bracket(t["bracket"]),
+             fmt(t["seconds"], ".3g"), t["reason"]] for t in r["bisection"]]
+    return ["## μ-bisection", "",
+            md_table(["step", "μ", "kind", "feasible", "status", "Newton its", "bracket after",
+                      "s", "reason"], rows), ""]
+
+
+def _newton(r: Mapping[str, Any]) -> list[str]:
+    if not r["newton_history"]:
+        return []
+    rows = [[h["iteration"], fmt(h["J"], ".8g"), fmt(h["grad_inf"], ".3e"),
+             fmt(h["min_pivot"], ".4g"), fmt(h["stage0_max_eig"], ".4g"),
+             fmt(h["min_eig_reduced_hessian"], ".3e"), h["direction"], fmt(h["alpha"], ".3g"),
+             fmt(h["nu"], ".3g"), h["sweeps"], h["note"] or h["line_search"]]
+            for h in r["newton_history"]]
+    return [f"## Newton iterations at μ_u = {fmt(r['mu'])}", "",
+            md_table(["it", "J", "‖∇J‖∞", "min pivot", "stage-0 max eig", "min eig H_k",
+                      "direction", "α", "ν", "sweeps", "line search / note"], rows), ""]
+
+
+def _proposition1(r: Mapping[str, Any]) -> list[str]:
+    i = r["initial"]
+    p1 = i["proposition1"]
+    rows = [[c["label"], c["statement"], "holds" if c["holds"] else "FAILS",
+             fmt(c["margin"], ".4g")] for c in p1["conditions"]]
+    return ["## Initial gains: Proposition 1 and bounds", "",
+            f"The paper's Proposition 1 (eqs. 19–23, sufficient and local; used to initialise "
+            f"only): {p1['reason']}. μ_lo = {fmt(p1['mu_lo'])}, α = {fmt(p1['alpha'], '.6g')}, "
+            f"conditions evaluated at μ = {fmt(p1['mu_evaluated'])}.", "",
+            md_table(["condition", "as printed", "verdict", "margin"], rows), "",
+            f"Concavity threshold of the initial gains (this preset's weights): "
+            f"{fmt(i['threshold'])}; last-stage feed-through bound σ_max([K_P F_p, K_D F_v])²‖R‖ "
+            f"= {fmt(i['feedthrough_bound'])} (neither bounds μ* of the game).", ""] + _descent(i)
+
+
+def _descent(initial: Mapping[str, Any]) -> list[str]:
+    d = initial.get("descent")
+    if not d:
+        return []
+    g = d.get("gains") or {}
+    gains = ", ".join(f"{key} = {fmt_vec(g[key])}" for key in ("K_P", "K_D", "K_I") if key in g)
+    return [f"Before the first μ trial the gains descended the concavity threshold from "
+            f"{fmt(initial['threshold'])} to {fmt(d.get('threshold'))} "
+            f"({fmt(d.get('evaluations'))} evaluations; {fmt(d.get('message'))})"
+            f"{': ' + gains if gains else ''}; the "
+            "bisection starts there.", ""]
+
+
+def _responses(r: Mapping[str, Any]) -> list[str]:
+    res = r["responses"]
+    names = [("initial", "initial gains, φ = 0"), ("tuned", "tuned gains, φ = 0"),
+             ("worst", "tuned gains, worst case")]
+    rows = []
+    for key, label in names:
+        if key not in res:
+            continue
+        m = res[key]
+        settle = ", ".join("—" if t is None else fmt(t, ".3g") for t in m["settling_time"])
+        rows.append([label, fmt(m["J"], ".6g"), f"({settle}) s", fmt_vec(m["final_error"], ".3g"),
+                     fmt(m["final_error_norm"], ".3g"), fmt_vec(m["max_abs_torque"], ".4g")])
+    band = fmt(100 * r["settling_band"], "g")
+    return ["## Responses", "",
+            f"J = τΣ(q̂ᵀQq̂ + uᵀRu) with this preset's weights; settling time: first time after "
+            f"which |q̂_j| stays within {band} % of |q̂_j(0)| (— = not settled by t_f).", "",
+            md_table(["response", "J", "settling time per joint", "final error q̂(t_f)",
+                      "‖q̂(t_f)‖", "peak |τ|"], rows), ""]
+
+
+def _figures(r: Mapping[str, Any]) -> list[str]:
+    figs = [("positions.png", "Figure 4: joint positions"), ("errors.png", "Figure 5: errors q̂"),
+            ("torques.png", "Figure 6: applied torques/forces"),
+            ("faults.png", "Figure 7: worst-case faults φ*")]
+    lines = ["## Figures", ""]
+    for name, caption in figs:
+        if name in r["files"]:
+            lines += [f"![{caption}]({name})", ""]
+    return lines
+
+
+def tune_markdown(record: Mapping[str, Any]) -> str:
+    """report.md for the JSON-ready result record of :func:`.synthesis.synthesis_record`."""
+    rob = record["problem"]["robot"]["model"]
+    words = STATUS_WORDS.get(record["status"], "")
+    lines = [f"# Min–max PID tuning: {rob}, `{record['preset']}` preset", "",
+             f"**Status: {record['status']}.** {words}", "", f"Reason: {record['reason']}", "",
+             f"μ = {fmt(record['mu'])}, γ = {fmt(record['gamma'])}, J* = {fmt(record['J'])}; "
+             f"total time {fmt(record['timing']['total_s'], '.4g')} s.", ""]
+    for part in (_solved, _result, _bisection, _newton, _proposition1, _responses, _figures):
+        lines += part(record)
+    return "\n".join(lines).rstrip() + "\n"

@@ -1,0 +1,340 @@
+"""``minmaxpid tune`` and ``minmaxpid paper``: one real synthesis on a short horizon, shared by the
+tests; the files it writes, J* re-evaluated from them, exit codes, bad input, all-or-nothing.
+
+The real run is the paper's experiment cut to t_f = 0.4 s, N = 400 (τ = 1 ms as in the paper;
+AB4 needs τ ≲ 1.8 ms for the initial gains) with a loose bisection (tol 0.05, one step after the
+bracket) and without the threshold descent, so that it takes well under a minute; other statuses
+and ``paper`` reuse its result through a stand-in ``synthesize``.
+"""
+
+import contextlib
+import csv
+import dataclasses
+import io
+import json
+import math
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import minmaxpid.cli as cli
+import minmaxpid.synthesis as synthesis_module
+from minmaxpid.cli import main
+from minmaxpid.config import load_problem
+from minmaxpid.problem import Horizon
+from minmaxpid.report.synthesis import TUNE_FILES
+from minmaxpid.synthesis import Game, SynthesisOptions
+from minmaxpid.synthesis.game import game_objective
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "examples" / "paper.toml"
+SHORT = ["--N", "400", "--t-f", "0.4"]
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def short_config(path: Path, horizon: bool = False) -> Path:
+    """examples/paper.toml with a loose bisection (and, if asked, the short horizon itself)."""
+    text = PAPER.read_text().replace("bisection_tol = 1e-3", "bisection_tol = 0.05")
+    text = text.replace("max_bisection_steps = 60", "max_bisection_steps = 1")
+    if horizon:
+        text = text.replace("t_f = 2.0\nN = 2000", "t_f = 0.4\nN = 400")
+    assert "bisection_tol = 0.05" in text and (not horizon or "N = 400" in text)
+    path.write_text(text)
+    return path
+
+
+def run_main(argv) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main([str(a) for a in argv])
+    return rc, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def tuned(tmp_path_factory):
+    """The one real synthesis (robust preset), its Synthesis object kept for the stand-ins."""
+    base = tmp_path_factory.mktemp("tune")
+    config = short_config(base / "short.toml")
+    captured = {}
+    real = synthesis_module.synthesize
+
+    def spy(problem, preset="robust", options=None, progress=None, **kwargs):
+        # The core's threshold descent (its own tests cover it) costs ~1.5 min here: skipped.
+        options = dataclasses.replace(SynthesisOptions.from_problem(problem), descend=False)
+        captured["result"] = real(problem, preset, options, progress, **kwargs)
+        return captured["result"]
+
+    out = base / "out"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(synthesis_module, "synthesize", spy)
+        rc, stdout, stderr = run_main(["tune", config, "--out", out, "--preset", "robust",
+                                       *SHORT])
+    result = json.loads((out / "result.json").read_text())
+    return SimpleNamespace(out=out, rc=rc, stdout=stdout, stderr=stderr, config=config,
+                           synthesis=captured["result"], result=result, base=base)
+
+
+def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], np.array(rows[1:], dtype=np.float64)
+
+
+def short_problem():
+    return load_problem(PAPER).replace(horizon=Horizon(0.4, 400))
+
+
+def stand_in(monkeypatch, synthesis, **changes):
+    """Replace synthesize by one that returns ``synthesis`` (with ``changes``, preset as asked)."""
+    def fake(problem, preset="robust", options=None, progress=None, **kwargs):
+        if progress is not None:
+            progress({"event": "trial", "mu": 1.0, "kind": "bracket", "bracket": (0.0, math.inf),
+                      "step": 0})
+        return dataclasses.replace(synthesis, preset=preset, **changes)
+
+    monkeypatch.setattr(synthesis_module, "synthesize", fake)
+
+
+# ----------------------------------------------------------------------------- the real run
+def test_exit_code_and_status(tuned):
+    assert tuned.result["status"] == tuned.synthesis.status
+    assert tuned.rc == (0 if tuned.synthesis.status == "converged" else 1)
+    assert tuned.synthesis.saddle is not None, tuned.synthesis.reason
+    assert tuned.result["status"] in tuned.stdout and str(tuned.out) in tuned.stdout
+
+
+def test_every_file_written(tuned):
+    assert sorted(p.name for p in tuned.out.iterdir()) == sorted(TUNE_FILES)
+    assert sorted(tuned.result["files"]) == sorted(TUNE_FILES)
+    for name in ("positions.png", "errors.png", "torques.png", "faults.png"):
+        data = (tuned.out / name).read_bytes()
+        assert data.startswith(PNG_MAGIC) and len(data) > 20_000, name
+    assert not [p for p in tuned.out.parent.iterdir() if p.name.endswith(".partial")]
+
+
+def test_result_json_is_strict_json(tuned):
+    def no_constants(name):
+        raise AssertionError(f"non-JSON constant {name} in result.json")
+
+    json.loads((tuned.out / "result.json").read_text(), parse_constant=no_constants)
+    assert "non_finite" not in tuned.result
+
+
+def test_result_json_contents(tuned):
+    r, s = tuned.result, tuned.synthesis
+    assert r["preset"] == "robust" and isinstance(r["reason"], str) and r["reason"]
+    assert set(r["gains"]) == {"K_P", "K_D", "K_I"}
+    np.testing.assert_array_equal(np.concatenate([r["gains"][k] for k in ("K_P", "K_D", "K_I")]),
+                                  s.saddle.k)
+    assert r["mu"] == s.mu and r["gamma"] == pytest.approx(math.sqrt(s.mu))
+    assert isinstance(r["mu_lower"], float) and r["mu_lower"] <= r["mu"]
+    assert r["J"] == s.saddle.J
+    assert {"grad_inf", "min_pivot", "min_eig_reduced_hessian", "stage0_max_eig", "grad_inf_k",
+            "grad_inf_delta", "grad_inf_phi"} <= set(r["checks"])
+    assert all(isinstance(v, bool) for v in r["checks_pass"].values())
+    assert len(r["worst_case"]["delta"]) == 9 and r["worst_case"]["phi_file"] == \
+        "trajectory_worst.csv"
+    assert len(r["bisection"]) == len(s.trials) >= 1
+    for entry, trial in zip(r["bisection"], s.trials):
+        assert entry["mu"] == trial.mu and entry["feasible"] is trial.feasible
+        assert entry["newton_iterations"] == trial.iterations and len(entry["bracket"]) == 2
+        assert {"kind", "status", "reason"} <= set(entry)
+    assert r["bisection"][0]["bracket"][1] is None or r["bisection"][0]["feasible"]  # ∞ → null
+    assert [h["iteration"] for h in r["newton_history"]] == list(range(len(s.saddle.history)))
+    assert {"J", "grad_inf", "alpha", "direction"} <= set(r["newton_history"][0])
+    i = r["initial"]
+    assert i["gains"] == {"K_P": [120.0, 100.0, 50.0], "K_D": [110.0, 50.0, 30.0],
+                          "K_I": [50.0, 50.0, 20.0]}  # eq. (98)
+    assert i["threshold"] > 0 and i["feedthrough_bound"] > 0
+    assert {"mu_lo", "reason", "conditions"} <= set(i["proposition1"])
+    assert [c["label"] for c in i["proposition1"]["conditions"]] == \
+        ["(19)", "(20)", "(21)", "(22)", "(23)"]
+    p = r["problem"]
+    assert (p["N"], p["t_f"], p["robot"]["model"]) == (400, 0.4, "cylindrical_3dof")
+    assert p["tau"] == pytest.approx(1e-3)
+    np.testing.assert_array_equal(p["Q"], np.eye(3))
+    np.testing.assert_array_equal(p["R"], 1e-4 * np.eye(3))  # FORMULATION §10, ū = 1
+    np.testing.assert_array_equal(p["P0"], np.eye(9))
+    assert p["solver"]["bisection_tol"] == 0.05
+    assert r["timing"]["total_s"] >= r["timing"]["synthesis_s"] > 0
+
+
+def test_J_is_reproduced_from_the_files(tuned):
+    """J* of result.json = the game objective at the gains, δ* and φ* read back from the files."""
+    r = tuned.result
+    k = np.concatenate([r["gains"][key] for key in ("K_P", "K_D", "K_I")])
+    delta = np.array(r["worst_case"]["delta"])
+    header, data = read_csv(tuned.out / r["worst_case"]["phi_file"])
+    phi = data[:-1, header.index("phi_p1"):]
+    game = Game.from_preset(short_problem(), "robust")
+    p = game.problem
+    J = float(game_objective(p.scheme, p.weights, p.x0, game.P0, k, delta, phi, r["mu"]))
+    assert J == pytest.approx(r["J"], rel=1e-9)
+    # And from the trajectory alone: τΣ(‖q̂‖² + 10⁻⁴‖u‖²) − μ(τΣ‖φ‖² + ‖δ‖²), P0 = I.
+    n, tau = 3, data[1, 0] - data[0, 0]
+    q_hat = data[:-1, 1:1 + n] - p.task.qd
+    u = data[:-1, header.index("u1"):header.index("u1") + n]
+    J_csv = tau * (np.sum(q_hat ** 2) + 1e-4 * np.sum(u ** 2) - r["mu"] * np.sum(phi ** 2)) \
+        - r["mu"] * delta @ delta
+    assert J_csv == pytest.approx(r["J"], rel=1e-9)
+    assert r["worst_case"]["J_from_trajectory"] == pytest.approx(r["J"], rel=1e-9)
+    # The φ = 0 part: eq. (55) of the tuned gains with the preset's weights.
+    assert r["responses"]["tuned"]["J"] == pytest.approx(p.objective(k), rel=1e-10)
+
+
+def test_trajectory_files(tuned):
+    header, worst = read_csv(tuned.out / "trajectory_worst.csv")
+    assert header[-6:] == ["phi_p1", "phi_p2", "phi_p3", "phi_v1", "phi_v2", "phi_v3"]
+    assert worst.shape == (401, 22) and np.all(np.isnan(worst[-1, 16:]))
+    np.testing.assert_allclose(worst[0, 1:4], tuned.result["worst_case"]["delta_q_hat"],
+                               atol=1e-15)  # q(0) = q0 + δ_q̂ with q0 = 0
+    for name in ("trajectory_nominal.csv", "trajectory_initial.csv"):
+        header, data = read_csv(tuned.out / name)
+        assert header[:4] == ["t", "q1", "q2", "q3"] and data.shape == (401, 16)
+        np.testing.assert_array_equal(data[0, 1:4], 0.0)
+    _, initial = read_csv(tuned.out / "trajectory_initial.csv")
+    expected = short_problem().simulate()
+    np.testing.assert_allclose(initial[:, 1:4], expected.q, rtol=1e-12, atol=1e-14)
+
+
+def test_report_md(tuned):
+    text = (tuned.out / "report.md").read_text()
+    r = tuned.result
+    assert f"**Status: {r['status']}.**" in text
+    for needle in ("## What was solved", "## Result", "## μ-bisection", "## Newton iterations",
+                   "## Initial gains: Proposition 1", "## Responses", "(positions.png)",
+                   "(faults.png)", "P0 (on δ)", "0.0001·I", f"{r['mu']:.6g}"):
+        assert needle in text, needle
+
+
+def test_progress_on_stderr(tuned):
+    err = tuned.stderr
+    assert "μ trial 1 (bracket)" in err and "Newton  0 at μ" in err and "‖∇J‖∞" in err
+    assert f"synthesis: {tuned.result['status']}" in err and "writing" in err
+    assert all(line.startswith("minmaxpid: ") for line in err.splitlines())
+
+
+# ------------------------------------------------------------- other outcomes, via stand-ins
+def test_converged_exits_0(tuned, tmp_path, monkeypatch):
+    descent = {"gains": list(range(1, 10)), "threshold": 0.5, "evaluations": 7, "message": "ok"}
+    initial = {**tuned.synthesis.initial, "descent": descent}
+    stand_in(monkeypatch, tuned.synthesis, status="converged", reason="closed", initial=initial)
+    rc, _, err = run_main(["tune", tuned.config, "--out", tmp_path / "ok", *SHORT])
+    assert rc == 0, err
+    r = json.loads((tmp_path / "ok" / "result.json").read_text())
+    assert r["status"] == "converged"
+    assert r["initial"]["descent"]["gains"] == {"K_P": [1, 2, 3], "K_D": [4, 5, 6],
+                                                "K_I": [7, 8, 9]}
+    text = (tmp_path / "ok" / "report.md").read_text()
+    assert "**Status: converged.**" in text and "descended the concavity threshold" in text
+
+
+def test_progress_printer_lines(capsys):
+    printer = cli.ProgressPrinter("paper")
+    printer({"event": "descent", "mu_c0": 12.5})
+    printer({"event": "trial", "mu": 3.0, "kind": "bisection", "bracket": (1.0, 5.0), "step": 2})
+    printer({"event": "newton", "mu": 3.0, "iteration": 4, "J": 0.5, "grad_inf": 1e-3,
+             "alpha": 0.25, "direction": "newton"})
+    printer({"event": "something new", "x": 1.5, "array": [1, 2]})
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 4 and all(l.startswith("minmaxpid: [paper] ") for l in lines)
+    assert "μ_c = 12.5" in lines[0]
+    assert "μ trial 3 (bisection): μ = 3, bracket [1, 5]" in lines[1]
+    assert "Newton  4 at μ = 3: J = 0.5, ‖∇J‖∞ = 1.000e-03, α = 0.25 (newton)" in lines[2]
+    assert "something new: x = 1.5" in lines[3]
+
+
+def test_no_feasible_mu_exits_1_with_files(tuned, tmp_path, monkeypatch):
+    out = tmp_path / "none"
+    out.mkdir()
+    (out / "trajectory_worst.csv").write_text("from an earlier run")
+    stand_in(monkeypatch, tuned.synthesis, status="no feasible mu", reason="none found",
+             mu=None, gamma=None, saddle=None)
+    rc, stdout, _ = run_main(["tune", tuned.config, "--out", out, *SHORT])
+    assert rc == 1 and "no feasible mu" in stdout
+    r = json.loads((out / "result.json").read_text())
+    assert r["status"] == "no feasible mu" and r["gains"] is None and r["J"] is None
+    assert r["worst_case"] is None and r["newton_history"] == []
+    assert sorted(p.name for p in out.iterdir()) == sorted(r["files"])
+    assert not (out / "trajectory_worst.csv").exists()  # a stale file is not left behind
+    assert "no tuned gains" in (out / "report.md").read_text()
+
+
+def test_failed_write_leaves_nothing(tuned, tmp_path, monkeypatch):
+    import minmaxpid.report.synthesis as report
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    stand_in(monkeypatch, tuned.synthesis)
+    monkeypatch.setattr(report, "plot_positions", broken)  # after result.json and the CSVs
+    rc, _, err = run_main(["tune", tuned.config, "--out", tmp_path / "out", *SHORT])
+    assert rc == 2 and "minmaxpid: error: disk full" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_paper_command(tuned, tmp_path, monkeypatch):
+    stand_in(monkeypatch, tuned.synthesis)
+    monkeypatch.setattr(cli, "paper_config", lambda: short_config(tmp_path / "p.toml", True))
+    out = tmp_path / "cmp"
+    rc, stdout, _ = run_main(["paper", "--out", out])
+    assert rc == (0 if tuned.synthesis.status == "converged" else 1)
+    for preset in ("robust", "paper"):
+        r = json.loads((out / preset / "result.json").read_text())
+        assert r["preset"] == preset and (out / preset / "faults.png").is_file()
+    text = (out / "report.md").read_text()
+    for needle in ("paper (99)", "532.3096", "126.637", "ours, paper preset",
+                   "ours, robust preset", "initial (98)", "## Why the rows differ",
+                   "μ_c, robust weights", "(robust/report.md)"):
+        assert needle in text, needle
+    assert str(out / "report.md") in stdout
+    rows = json.loads((out / "comparison.json").read_text())["rows"]
+    assert [row["label"] for row in rows] == ["paper (99)", "ours, paper preset",
+                                              "ours, robust preset", "initial (98)"]
+    assert rows[0]["mu"] == 532.3096 and rows[0]["gains"]["K_D"] == [50.3292, 4.0766, 42.3659]
+    assert rows[0]["least_damped_pole"]["im"] == pytest.approx(5.4, abs=0.05)  # FORMULATION §8
+    assert all(row["threshold"]["robust"]["value"] > 0 for row in rows)
+
+
+def test_paper_config_ships_with_the_package():
+    assert cli.paper_config() == PAPER
+    copy = Path(cli.__file__).parent / "data" / "paper.toml"
+    assert copy.read_text() == PAPER.read_text()  # the installed copy is the example itself
+
+
+# ---------------------------------------------------------------------------- bad input -> 2
+def one_error_line(err: str) -> str:
+    lines = [l for l in err.splitlines() if l.startswith("minmaxpid: error: ")]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+def test_bad_preset(tmp_path):
+    rc, stdout, err = run_main(["tune", PAPER, "--out", tmp_path / "o", "--preset", "fancy"])
+    assert rc == 2 and stdout == ""
+    line = one_error_line(err)
+    assert "--preset" in line and "'fancy'" in line and "robust, paper" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_config_and_step(tmp_path):
+    rc, _, err = run_main(["tune", tmp_path / "nope.toml", "--out", tmp_path / "o"])
+    assert rc == 2 and "config file not found" in one_error_line(err)
+    rc, _, err = run_main(["tune", PAPER, "--out", tmp_path / "o", "--N", "500"])
+    assert rc == 2 and "AB4 stability region" in one_error_line(err)
+    rc, _, err = run_main(["paper", "--out", tmp_path / "o", "--N", "2"])
+    assert rc == 2 and "--N 2" in one_error_line(err)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_plot_overlay_checks_joints(tmp_path):
+    from minmaxpid.report.plots import plot_errors
+
+    three = short_problem().simulate()
+    two = load_problem(ROOT / "examples" / "planar_2link.toml").replace(
+        horizon=Horizon(0.4, 400)).simulate()
+    with pytest.raises(ValueError, match="overlay 'arm' must have 3 joints, got 2"):
+        plot_errors(three, tmp_path / "e.png", overlay={"arm": two})
+    assert not (tmp_path / "e.png").exists()

@@ -1,0 +1,20 @@
+"""The README's Python example runs as printed (STYLE: "The README's example runs in CI")."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+
+
+def test_readme_python_example_runs(capsys):
+    text = README.read_text(encoding="utf-8")
+    section = text[text.index("## Your robot in a few lines"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    namespace: dict = {}
+    exec(compile(code, str(README), "exec"), namespace)  # noqa: S102 — our own README
+    result = namespace["result"]
+    assert result.status in ("converged", "not a minimum in k"), result.reason
+    assert result.mu > 0 and result.gains.shape == (3,)
+    assert str(result.status) in capsys.readouterr().out
