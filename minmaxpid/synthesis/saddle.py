@@ -33,8 +33,9 @@ from ..discretize.stability import UnstableStepError, check_step
 from . import riccati
 from .game import Game, game_gradient
 from .linesearch import StepRejected, wolfe_search
+from .trust_region import LM_FLOOR, alpha_to_bounds, bounded, bounded_step
 
-LM_FLOOR = 1e-6        # H_k eigenvalues below LM_FLOOR·max|eig| count as (nearly) singular
+
 ROUNDOFF = 1e-13            # relative size of a Newton decrement float64 cannot resolve
 STALL = 6                   # iterations without progress in ‖∇J‖∞ or in J* count as a stall
 
@@ -241,83 +242,6 @@ class _Game:
             raise StepRejected(f"unstable loop: {exc}") from None
 
 
-def _bounded(c: dict, k, g_k, H_k, lo, hi):
-    """Checks with the gain bounds: gains held at a bound by their gradient (the KKT sign) are
-    active; the stop test and the reduced Hessian use the free gains only. Returns (checks,
-    free mask)."""
-    k, g = np.asarray(k), np.asarray(g_k)
-    active = ((k <= lo * (1 + 1e-12)) & (g > 0)) | ((k >= hi * (1 - 1e-12)) & (g < 0))
-    free = ~active
-    c = dict(c)
-    c["grad_inf_k"] = float(np.abs(g[free]).max()) if free.any() else 0.0
-    c["grad_inf"] = max(c["grad_inf_k"], c["grad_inf_delta"], c["grad_inf_phi"])
-    H = np.asarray(H_k)[np.ix_(free, free)]
-    eig = np.linalg.eigvalsh(H) if free.any() and np.all(np.isfinite(H)) else np.array([np.inf])
-    c["min_eig_reduced_hessian"] = float(eig[0])
-    c["max_abs_eig_reduced_hessian"] = float(np.abs(eig).max()) if np.isfinite(eig).all() else 1.0
-    c["active_bounds"] = [int(j) for j in np.flatnonzero(active)]
-    return c, free
-
-
-def _bounded_step(H_k, g_k, k, radius, lo, hi, free):
-    """Trust-region step on the free gains; a free gain at a bound that the step would push out
-    joins the active set (d_j = 0) and the step is recomputed. Returns (d, ν, active TR)."""
-    k, H, g = np.asarray(k), np.asarray(H_k), np.asarray(g_k)
-    free = free.copy()
-    while True:
-        d = np.zeros_like(k)
-        nu, tr = 0.0, False
-        if free.any():
-            d_f, nu, tr = _trust_region_step(H[np.ix_(free, free)], g[free], k[free], radius)
-            d[free] = d_f
-        out = ((k <= lo * (1 + 1e-12)) & (d < 0)) | ((k >= hi * (1 - 1e-12)) & (d > 0))
-        if not out.any():
-            return d, nu, tr
-        free &= ~out
-
-
-def _alpha_to_bounds(k, d, lo, hi) -> float:
-    """Largest α ≤ 1 with lo ≤ k + αd ≤ hi."""
-    k, d = np.asarray(k), np.asarray(d)
-    alpha = 1.0
-    for j in range(k.shape[0]):
-        if d[j] < 0:
-            alpha = min(alpha, (k[j] - lo[j]) / -d[j])
-        elif d[j] > 0:
-            alpha = min(alpha, (hi[j] - k[j]) / d[j])
-    return max(alpha, 0.0)
-
-
-def _trust_region_step(H_k, g_k, k, radius: float):
-    """Gain step of the reduced problem min_k J*(k) (H_k, g_k its exact Hessian and gradient).
-
-    Newton, d = −H_k⁻¹g_k, when H_k is safely positive definite and the step changes no gain by
-    more than ``radius`` (relative); otherwise Levenberg–Marquardt (H_k + νD⁻²) d = −g_k in the
-    scaled variables d̃ = d/k, with the smallest ν that gives a positive definite matrix and
-    ‖d̃‖∞ ≤ radius (Moré & Sorensen's trust region in the ∞-norm, by bisection on ν).
-    Returns (d [n_k], ν, whether the trust region was active).
-    """
-    D = np.asarray(k)
-    Hs = D[:, None] * np.asarray(H_k) * D[None, :]
-    gs = D * np.asarray(g_k)
-    e, V = np.linalg.eigh(0.5 * (Hs + Hs.T))
-    scale = max(np.abs(e).max(), 1e-300)
-    nu_min = max(0.0, LM_FLOOR * scale - e[0])
-    b = V.T @ gs
-
-    def step(nu):
-        return -(V @ (b / (e + nu)))
-
-    d = step(nu_min)
-    if np.abs(d).max() <= radius:
-        return D * d, nu_min, False
-    lo, hi = nu_min, nu_min + np.linalg.norm(gs) / radius + scale
-    for _ in range(100):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if np.abs(step(mid)).max() <= radius else (mid, hi)
-    return D * step(hi), hi, True
-
-
 def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = NewtonOptions(),
                  progress: Callable[[dict], None] | None = None) -> Saddle:
     """Newton iterations for the saddle point (k*, δ*, φ*) of J(·; μ).
@@ -364,7 +288,7 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
     pt = G.inner(k, delta, phi, inner_tol)
     radius = 0.5
     for it in range(options.max_iterations + 1):
-        c, free = _bounded(pt.checks, pt.k, pt.stage0.g_k, pt.stage0.H_k, lo, hi)
+        c, free = bounded(pt.checks, pt.k, pt.stage0.g_k, pt.stage0.H_k, lo, hi)
         pt = pt._replace(checks=c)
         record = dict(iteration=it, J=c["J"], grad_inf=c["grad_inf"], min_pivot=c["min_pivot"],
                       stage0_max_eig=c["stage0_max_eig"],
@@ -393,7 +317,7 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
             return result("max iterations", f"{it} iterations without ‖∇J‖∞ ≤ {options.tol:g} "
                           f"(now {c['grad_inf']:.3g})", pt)
 
-        d_k, nu, active = _bounded_step(pt.stage0.H_k, pt.stage0.g_k, pt.k, radius, lo, hi, free)
+        d_k, nu, active = bounded_step(pt.stage0.H_k, pt.stage0.g_k, pt.k, radius, lo, hi, free)
         d_k = jnp.asarray(d_k)
         d_delta, d_phi = riccati.direction(G.n_x, game.with_delta, pt.sweep, pt.stage0, d_k)
         tried: dict[float, _Point] = {}
@@ -409,7 +333,7 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
             return q.checks["J"], float(q.stage0.g_k @ d_k)
 
         dm0 = float(base.stage0.g_k @ d_k)
-        alpha_max = _alpha_to_bounds(base.k, d_k, lo, hi)
+        alpha_max = alpha_to_bounds(base.k, d_k, lo, hi)
         # Each trial solves the maximiser's problem: keep the search short.
         ls = wolfe_search(merit, c["J"], dm0, alpha0=alpha_max, alpha_max=alpha_max,
                           c1=options.c1, c2=options.c2, max_evaluations=12) if dm0 < 0 else None
