@@ -189,13 +189,19 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         return res
 
     mu = options.first_trial * mu_start
+    stuck = 0
     for _ in range(options.max_doublings):
         res = run(mu, start, "bracket")
         if res.status in FEASIBLE:
             break
+        # Doubling μ helps a maximiser that lost concavity; a minimiser that stalls (gains run
+        # to the stability boundary or to k → 0, FORMULATION §9) does not care: stop after 3.
+        stuck = 0 if res.status == "lost concavity" else stuck + 1
+        if stuck == 3:
+            break
         mu *= 2.0
     if best is None:
-        return Synthesis("no feasible mu", f"no μ up to {mu / 2:.4g} reached a saddle point; last: "
+        return Synthesis("no feasible mu", f"no μ up to {mu:.4g} reached a saddle point; last: "
                          f"{trials[-1].status}: {trials[-1].reason}", game.preset, game, None, None,
                          lo, None, tuple(trials), info, time.perf_counter() - t0)
 
