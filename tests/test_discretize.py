@@ -119,3 +119,15 @@ def test_unstable_continuous_loop_is_refused():
 def test_unknown_scheme_is_refused():
     with pytest.raises(ValueError, match="scheme must be one of"):
         Problem(CylindricalRobot(), TASK, K0, scheme_name="euler")
+
+
+def test_ab4_and_rk4_never_share_compiled_code():
+    """JAX compares custom pytree nodes by their static fields only: the scheme's name is one,
+    so a jit cache cannot hand RK4 the program compiled for AB4 (seen once, order-dependent)."""
+    problem = paper_problem(N=400, t_f=0.4)
+    ab4, rk4 = make_scheme("ab4", problem.loop, 1e-3), make_scheme("rk4", problem.loop, 1e-3)
+    assert jax.tree_util.tree_structure(ab4) != jax.tree_util.tree_structure(rk4)
+    phi = np.zeros((400, 6))
+    x_ab4 = simulate(ab4, problem.x0, problem.k0, phi).x[-1]
+    x_rk4 = simulate(rk4, problem.x0, problem.k0, phi).x[-1]
+    assert np.abs(x_ab4 - x_rk4).max() > 1e-9  # two schemes, two answers (both ~1e-7 accurate)

@@ -35,7 +35,9 @@ class AB4:
 
     loop: ClosedLoop
     tau: float
-    name = "ab4"
+    # A static field, not a class attribute: JAX compares custom pytree nodes by their static
+    # fields only (not their class), so AB4 and RK4 on the same loop must differ here.
+    name: str = dataclasses.field(default="ab4", repr=False)
     n_startup = 3
 
     @property
@@ -73,4 +75,4 @@ class AB4:
 
 
 # τ is data (traced), the loop is static: one compilation serves every N of a problem.
-jax.tree_util.register_dataclass(AB4, data_fields=["tau"], meta_fields=["loop"])
+jax.tree_util.register_dataclass(AB4, data_fields=["tau"], meta_fields=["loop", "name"])

@@ -40,7 +40,9 @@ class RK4:
 
     loop: ClosedLoop
     tau: float
-    name = "rk4"
+    # A static field, not a class attribute: JAX compares custom pytree nodes by their static
+    # fields only (not their class), so AB4 and RK4 on the same loop must differ here.
+    name: str = dataclasses.field(default="rk4", repr=False)
     n_startup = 0
 
     @property
@@ -64,4 +66,4 @@ class RK4:
 
 
 # τ is data (traced), the loop is static: one compilation serves every N of a problem.
-jax.tree_util.register_dataclass(RK4, data_fields=["tau"], meta_fields=["loop"])
+jax.tree_util.register_dataclass(RK4, data_fields=["tau"], meta_fields=["loop", "name"])
