@@ -40,6 +40,11 @@ CHECKS = (  # key, what it tests, criterion
 )
 
 
+def _short(text: str, limit: int = 240) -> str:
+    """A table cell: the first ``limit`` characters (the whole reason is in result.json)."""
+    return text if len(text) <= limit else text[:limit].rstrip() + " … (full text in result.json)"
+
+
 def fmt(value: Any, spec: str = ".6g") -> str:
     """A number for a table; None/NaN as "n/a", booleans as yes/no."""
     if value is None:
@@ -141,7 +146,7 @@ def _bisection(r: Mapping[str, Any]) -> list[str]:
 
     rows = [[t["step"], fmt(t["mu"], ".6g"), t["kind"], "yes" if t["feasible"] else "no",
              t["status"], t["newton_iterations"], bracket(t["bracket"]),
-             fmt(t["seconds"], ".3g"), t["reason"]] for t in r["bisection"]]
+             fmt(t["seconds"], ".3g"), _short(t["reason"])] for t in r["bisection"]]
     return ["## μ-bisection", "",
             md_table(["step", "μ", "kind", "feasible", "status", "Newton its", "bracket after",
                       "s", "reason"], rows), ""]
