@@ -307,7 +307,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
         raise NotADirectoryError(f"--out {out_dir}: exists and is not a directory")
     from .report.outputs import write_json
     from .report.paper import PAPER_MU, comparison, paper_markdown
-    from .report.synthesis import TUNE_FILES, build_tune, write_tree
+    from .report.outputs import write_tree
+    from .report.synthesis import TUNE_FILES, build_tune
 
     config = paper_config()
     problem = _load_checked(config, args)

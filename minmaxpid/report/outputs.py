@@ -20,7 +20,7 @@ import math
 import os
 import shutil
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from ..problem import Problem
 
 __all__ = ["SIMULATION_FILES", "json_ready", "trajectory_columns", "write_json",
-           "write_simulation", "write_trajectory_csv"]
+           "write_simulation", "write_trajectory_csv", "write_tree"]
 
 SIMULATION_FILES = ("summary.json", "trajectory.csv", "positions.png", "errors.png",
                     "torques.png")
@@ -97,13 +97,51 @@ def trajectory_columns(n: int) -> list[str]:
     return names
 
 
-def write_trajectory_csv(path: Path, traj: "Trajectory") -> None:
-    """t [s], q, q̇, v (integrator), u (PID part), τ (applied) per joint; N+1 rows."""
-    table = np.column_stack([traj.t, traj.q, traj.dq, traj.v, traj.u, traj.tau])
+def write_trajectory_csv(path: Path, traj: "Trajectory", fault_channels=()) -> None:
+    """t [s], q, q̇, v (integrator), u (PID part), τ (applied) per joint; N+1 rows.
+
+    With ``fault_channels`` (names), one column per fault channel follows; its last row is nan
+    (φ_N is not defined: φ_i acts on [t_i, t_{i+1})).
+    """
+    columns = [traj.t, traj.q, traj.dq, traj.v, traj.u, traj.tau]
+    if fault_channels:
+        columns.append(np.vstack([traj.phi, np.full((1, traj.phi.shape[1]), np.nan)]))
+    table = np.column_stack(columns)
     # repr() is the shortest text that reads back as the same float64: exact and readable.
-    lines = [",".join(trajectory_columns(traj.n))]
+    lines = [",".join(trajectory_columns(traj.n) + list(fault_channels))]
     lines += [",".join(map(repr, row)) for row in table.tolist()]
     path.write_text("\n".join(lines) + "\n", encoding="ascii")
+
+
+def write_tree(out_dir: str | os.PathLike, build: Callable[[Path], None],
+               stale: tuple[str, ...] = ()) -> list[Path]:
+    """Run ``build(tmp)`` in a fresh folder beside ``out_dir``, then move every file it wrote
+    into ``out_dir`` (same relative paths, each with an atomic ``os.replace``).
+
+    A failure in ``build`` leaves ``out_dir`` as it was. Names in ``stale`` (relative paths) that
+    the build did not write are removed from ``out_dir``, so no file of an earlier run is left
+    looking like this run's. Returns the final paths.
+    """
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"output path {out} exists and is not a directory")
+    parent = out.absolute().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
+    try:
+        build(tmp)
+        files = sorted(f.relative_to(tmp) for f in tmp.rglob("*") if f.is_file())
+        written = []
+        for rel in files:
+            (out / rel).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(tmp / rel, out / rel)
+            written.append(out / rel)
+        for rel in stale:
+            if Path(rel) not in files and (out / rel).is_file():
+                (out / rel).unlink()
+        return written
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def write_simulation(out_dir: str | os.PathLike, problem: "Problem", traj: "Trajectory",
@@ -122,13 +160,7 @@ def write_simulation(out_dir: str | os.PathLike, problem: "Problem", traj: "Traj
         NotADirectoryError: ``out_dir`` exists and is not a directory.
         OSError: from the file system; ``out_dir`` is then left unchanged.
     """
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"output path {out} exists and is not a directory")
-    parent = out.absolute().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
-    try:
+    def build(tmp: Path) -> None:
         joint_types = tuple(problem.robot.joint_types)
         name = getattr(problem.robot, "name", "robot")
         write_json(tmp / "summary.json", summary)
@@ -139,11 +171,6 @@ def write_simulation(out_dir: str | os.PathLike, problem: "Problem", traj: "Traj
                     title=f"Position errors — {name}")
         plot_torques(traj, tmp / "torques.png", joint_types=joint_types,
                      title=f"Applied joint torques and forces — {name}")
-        out.mkdir(parents=True, exist_ok=True)
-        written = {}
-        for file_name in SIMULATION_FILES:
-            os.replace(tmp / file_name, out / file_name)
-            written[file_name] = out / file_name
-        return written
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+
+    written = write_tree(out_dir, build)
+    return {path.name: path for path in written}

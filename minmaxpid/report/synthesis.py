@@ -24,9 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import shutil
-import tempfile
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -34,7 +32,7 @@ import numpy as np
 
 from ..discretize.simulate import simulate
 from ..metrics import SETTLING_BAND, cost_terms, settling_times
-from .outputs import json_ready, trajectory_columns, write_json, write_trajectory_csv
+from .outputs import json_ready, write_json, write_trajectory_csv, write_tree
 from .plots import plot_errors, plot_faults, plot_positions, plot_torques
 from .synthesis_md import tune_markdown
 
@@ -43,7 +41,7 @@ if TYPE_CHECKING:
     from ..synthesis import Synthesis
 
 __all__ = ["TUNE_FILES", "check_verdicts", "response_metrics", "responses", "synthesis_record",
-           "write_tree", "write_tune"]
+           "write_tune"]
 
 TUNE_FILES = ("result.json", "report.md", "trajectory_initial.csv", "trajectory_nominal.csv",
               "trajectory_worst.csv", "positions.png", "errors.png", "torques.png", "faults.png")
@@ -229,47 +227,6 @@ def _written(name: str, trajectories: Mapping[str, Any]) -> bool:
     return needs.get(name) is None or needs[name] in trajectories
 
 
-def write_faults_csv(path: Path, traj: "Trajectory", channels: list[str]) -> None:
-    """trajectory.csv's columns plus one per fault channel (nan in the last row: φ_N is not
-    defined, φ_i acts on [t_i, t_{i+1}))."""
-    phi = np.vstack([traj.phi, np.full((1, traj.phi.shape[1]), np.nan)])
-    table = np.column_stack([traj.t, traj.q, traj.dq, traj.v, traj.u, traj.tau, phi])
-    lines = [",".join(trajectory_columns(traj.n) + list(channels))]
-    lines += [",".join(map(repr, row)) for row in table.tolist()]
-    path.write_text("\n".join(lines) + "\n", encoding="ascii")
-
-
-def write_tree(out_dir: str | os.PathLike, build: Callable[[Path], None],
-               stale: tuple[str, ...] = ()) -> list[Path]:
-    """Run ``build(tmp)`` in a fresh folder beside ``out_dir``, then move every file it wrote
-    into ``out_dir`` (same relative paths, each with an atomic ``os.replace``).
-
-    A failure in ``build`` leaves ``out_dir`` as it was. Names in ``stale`` (relative paths) that
-    the build did not write are removed from ``out_dir``, so no file of an earlier run is left
-    looking like this run's. Returns the final paths.
-    """
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"output path {out} exists and is not a directory")
-    parent = out.absolute().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
-    try:
-        build(tmp)
-        files = sorted(f.relative_to(tmp) for f in tmp.rglob("*") if f.is_file())
-        written = []
-        for rel in files:
-            (out / rel).parent.mkdir(parents=True, exist_ok=True)
-            os.replace(tmp / rel, out / rel)
-            written.append(out / rel)
-        for rel in stale:
-            if Path(rel) not in files and (out / rel).is_file():
-                (out / rel).unlink()
-        return written
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
 def build_tune(tmp: Path, synthesis: "Synthesis", trajectories: Mapping[str, "Trajectory"],
                record: Mapping[str, Any]) -> None:
     """Write the files of :data:`TUNE_FILES` into the folder ``tmp``."""
@@ -278,10 +235,8 @@ def build_tune(tmp: Path, synthesis: "Synthesis", trajectories: Mapping[str, "Tr
     name = p.robot.name
     write_json(tmp / "result.json", record)
     for key, traj in trajectories.items():
-        if key == "worst":
-            write_faults_csv(tmp / CSV[key], traj, p.faults.channel_names())
-        else:
-            write_trajectory_csv(tmp / CSV[key], traj)
+        channels = p.faults.channel_names() if key == "worst" else ()
+        write_trajectory_csv(tmp / CSV[key], traj, channels)
     main_key = "tuned" if "tuned" in trajectories else "initial"
     main = trajectories[main_key]
     overlay = {LABELS[k]: trajectories[k] for k in ("initial", "worst")
