@@ -181,7 +181,12 @@ class _Point(NamedTuple):
     stage0: riccati.Stage0
     checks: dict
     sweeps: int
-    failure: str | None
+    failure: str | None       # why the maximiser's solve failed (None: it did not)
+    failure_status: str = ""  # the Saddle status that failure means
+
+
+LOST = "lost concavity"          # the statuses a failed inner solve maps to
+LINE_SEARCH = "line search failed"
 
 
 class _Game:
@@ -206,7 +211,7 @@ class _Game:
             sw, st0, c = self.evaluate(k, delta, phi)
             failure = _concavity_failure(c, self.tau)
             if failure is not None or max(c["grad_inf_delta"], c["grad_inf_phi"]) <= tol:
-                return _Point(k, delta, phi, sw, st0, c, j + 1, failure)
+                return _Point(k, delta, phi, sw, st0, c, j + 1, failure, LOST)
             d_delta, d_phi = riccati.direction(self.n_x, with_delta, sw, st0, jnp.zeros_like(k))
 
             def minus_J(alpha):
@@ -223,12 +228,15 @@ class _Game:
                               max_evaluations=10)
             if ls.status == "failed":
                 return _Point(k, delta, phi, sw, st0, c, j + 1,
-                              f"the maximiser's line search failed: {ls.reason}")
+                              f"the maximiser's line search failed: {ls.reason}", LINE_SEARCH)
             delta, phi = delta + ls.alpha * d_delta, phi + ls.alpha * d_phi
         sw, st0, c = self.evaluate(k, delta, phi)
+        failure = _concavity_failure(c, self.tau)
+        if failure is not None:
+            return _Point(k, delta, phi, sw, st0, c, max_steps + 1, failure, LOST)
         return _Point(k, delta, phi, sw, st0, c, max_steps + 1,
-                      _concavity_failure(c, self.tau) or
-                      f"the maximiser's Newton ascent did not reach {tol:g} in {max_steps} steps")
+                      f"the maximiser's Newton ascent did not reach {tol:g} in {max_steps} steps",
+                      LINE_SEARCH)
 
     def admissible(self, k) -> None:
         """Raise StepRejected unless every gain is positive and the discrete loop stable."""
@@ -295,8 +303,7 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
                       min_eig_reduced_hessian=c["min_eig_reduced_hessian"], sweeps=pt.sweeps)
         if pt.failure is not None:
             history.append(Iteration(**record, note=pt.failure))
-            status = "lost concavity" if "not concave" in pt.failure else "line search failed"
-            return result(status, pt.failure, pt)
+            return result(pt.failure_status, pt.failure, pt)
         lam_min, scale = c["min_eig_reduced_hessian"], c["max_abs_eig_reduced_hessian"]
         if c["grad_inf"] <= options.tol:
             history.append(Iteration(**record))
