@@ -35,7 +35,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-PROG = "minmaxpid"
+from .report.progress import PROG, ProgressPrinter
 
 
 def _version() -> str:
@@ -189,42 +189,6 @@ def paper_config() -> Path:
     """examples/paper.toml of the source tree when run from it, else the package's copy."""
     repo = Path(__file__).resolve().parents[1] / "examples" / PAPER_CONFIG
     return repo if repo.is_file() else Path(__file__).resolve().parent / "data" / PAPER_CONFIG
-
-
-class ProgressPrinter:
-    """Turns :func:`synthesize`'s progress events into one stderr line each (plain text, so a
-    log file reads like the terminal): elapsed time, μ trial with its kind and bracket, Newton
-    iteration with J, ‖∇J‖∞, step length and direction."""
-
-    def __init__(self, tag: str = ""):
-        self.t0 = time.perf_counter()
-        self.tag = f"[{tag}] " if tag else ""
-
-    def say(self, message: str) -> None:
-        _progress(f"{self.tag}{time.perf_counter() - self.t0:7.1f} s  {message}")
-
-    def __call__(self, event: dict) -> None:
-        if event.get("event") == "trial":
-            lo, hi = event["bracket"]
-            hi_text = "∞" if not math.isfinite(hi) else f"{hi:.6g}"
-            self.say(f"μ trial {event['step'] + 1} ({event['kind']}): μ = {event['mu']:.6g}, "
-                     f"bracket [{lo:.6g}, {hi_text}]")
-        elif event.get("event") == "newton":
-            self.say(f"  Newton {event['iteration']:2d} at μ = {event['mu']:.6g}: J = "
-                     f"{event['J']:.8g}, ‖∇J‖∞ = {event['grad_inf']:.3e}, α = "
-                     f"{event['alpha']:.3g} ({event['direction']})")
-        elif event.get("event") == "descent step":
-            mu_c = event["mu_c"]
-            self.say(f"  descent evaluation {event['evaluation']:3d}: μ_c = "
-                     + (f"{mu_c:.6g}" if mu_c is not None else "refused (unstable loop)"))
-        elif event.get("event") == "descent":
-            self.say(f"descending the concavity threshold over the gains from the initial "
-                     f"gains' μ_c = {event['mu_c0']:.6g}")
-        else:  # an event this printer does not know yet: its scalar fields
-            fields = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}"
-                               for k, v in event.items() if k != "event"
-                               and isinstance(v, (int, float, str)))
-            self.say(f"{event.get('event', 'progress')}: {fields}")
 
 
 def _check_preset(preset: str) -> str:
