@@ -118,7 +118,7 @@ def response_metrics(resp: Response, *, z2_nominal: float | None = None,
     out: dict = {"status": resp.status, "reason": resp.reason, "bounded": resp.bounded,
                  "t_end": resp.t_end}
     keys = ("q_hat_l2", "q_hat_l2_joint", "u_l2", "u_l2_joint", "phi_l2", "phi_l2_channel",
-            "z2", "ratio", "incremental_gain", "peak_error", "peak_error_max", "settling_time", "settling_time_max",
+            "phi_peak_channel", "z2", "ratio", "incremental_gain", "peak_error", "peak_error_max", "settling_time", "settling_time_max",
             "steady_state_error", "steady_state_error_max", "peak_torque", "peak_torque_max")
     if not resp.bounded:
         out.update({key: None for key in keys})
@@ -131,6 +131,7 @@ def response_metrics(resp: Response, *, z2_nominal: float | None = None,
     out["u_l2_joint"] = np.sqrt(e["u"]).tolist()
     out["phi_l2"] = math.sqrt(phi2)
     out["phi_l2_channel"] = np.sqrt(e["phi"]).tolist()
+    out["phi_peak_channel"] = np.abs(resp.phi).max(axis=0).tolist()  # explains certificate misses
     out["z2"] = float(e["z"])
     out["ratio"] = (None if z2_nominal is None or phi2 == 0.0
                     else (float(e["z"]) - z2_nominal) / phi2)

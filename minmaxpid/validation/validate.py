@@ -1,0 +1,204 @@
+"""Validation of tuned gains: certificate, worst case replayed, baselines (issue 6).
+
+    validate(game, worst, scenario_set, baselines=(), options=ValidationOptions())
+        -> Validation
+
+1. The game's worst case (k*, δ*, φ*) is replayed in the independent simulator
+   (:mod:`.replay`): how far the discrete model J* rests on is from the continuous one.
+2. The tuned gains and every baseline (initial, nominal, the paper's, the user's) go through the
+   same evaluation (:func:`~minmaxpid.evaluation.evaluate`) on the game's problem, so that z
+   uses the game's Q, R and the horizon is the game's.
+3. The certificate ‖z‖² ≤ J* + μ*(‖φ‖² + δᵀP0δ) (:mod:`.certificate`) is checked on every
+   scenario, every Monte Carlo draw, the fault-free run and the replayed worst case; its
+   discretisation allowance is the larger relative gap between discrete and continuous ‖z‖²
+   measured on the tuned gains (fault-free run, worst case).
+
+Statuses: "held" (every margin ≥ 0), "held within discretisation" (the only shortfalls are
+within the measured discretisation gap), "violated" (some shortfall is not; the margins say
+which and why), "no certificate" (no saddle point: the baselines are still evaluated).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from .._jax import jnp
+from ..evaluation.evaluate import Evaluation, EvaluationOptions, GainSet, evaluate
+from ..evaluation.scenarios import ScenarioSet
+from ..objective import objective
+from .certificate import Certificate, Margin
+from .replay import INTERPOLATIONS, Replay, replay
+
+__all__ = ["Validation", "ValidationOptions", "WorstCase", "validate"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class WorstCase:
+    """A saddle point as the certificate needs it (from a :class:`~minmaxpid.Saddle` or a
+    saved result): mu = μ*, J = J*, k [3n], delta [3n] (zeros without δ), phi [N, n_phi]."""
+
+    mu: float
+    J: float
+    k: np.ndarray
+    delta: np.ndarray
+    phi: np.ndarray
+
+    @classmethod
+    def from_saddle(cls, saddle) -> "WorstCase":
+        return cls(float(saddle.mu), float(saddle.J), np.asarray(saddle.k),
+                   np.asarray(saddle.delta), np.asarray(saddle.phi))
+
+
+@dataclasses.dataclass(frozen=True)
+class ValidationOptions:
+    """evaluation: scenario runs and Monte Carlo.  interpolation: how φ* is read in the replay
+    ("hold": the discrete model's convention).  replay: replay the worst case at all."""
+
+    evaluation: EvaluationOptions = dataclasses.field(default_factory=EvaluationOptions)
+    interpolation: str = "hold"
+    replay: bool = True
+
+    def __post_init__(self):
+        if self.interpolation not in INTERPOLATIONS:
+            raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got "
+                             f"{self.interpolation!r}")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Validation:
+    """What :func:`validate` returns.
+
+    Attributes:
+        status, reason: see the module docstring.  tuned: the tuned gain set's name (None
+        without a certificate).  certificate: μ*, J*, P0, allowance (or None).
+        evaluation: every gain set under every scenario and draw.
+        margins: scenario name -> :class:`Margin` of the tuned gains.
+        reference_margin: the fault-free run's.  monte_carlo_margins: one per draw.
+        replay: the worst case replayed (or None).  replay_margin: its margin, J* − J_cont.
+        discretisation: the measured discrete/continuous gaps.  seconds: wall time.
+    """
+
+    status: str
+    reason: str
+    tuned: str | None
+    certificate: Certificate | None
+    evaluation: Evaluation
+    margins: dict
+    reference_margin: Margin | None
+    monte_carlo_margins: tuple
+    replay: Replay | None
+    replay_margin: Margin | None
+    discretisation: dict
+    seconds: float
+
+    def all_margins(self) -> list[tuple[str, Margin]]:
+        """(label, margin) of every checked response."""
+        out = [(name, m) for name, m in self.margins.items()]
+        if self.reference_margin is not None:
+            out.append(("(fault-free reference)", self.reference_margin))
+        out += [(f"monte carlo #{i}", m) for i, m in enumerate(self.monte_carlo_margins)]
+        if self.replay_margin is not None:
+            out.append(("worst case replayed", self.replay_margin))
+        return out
+
+
+def _metrics_margin(cert: Certificate, m: dict) -> Margin:
+    """A margin from a metrics dict (Monte Carlo draws keep metrics, not responses)."""
+    if not m["bounded"]:
+        verdict = "unbounded" if m["status"] == "unbounded" else "failed"
+        return Margin(None, None, 0.0, None, None, None, verdict, m["reason"] or
+                      "the fault destabilised the loop", "unbounded" if verdict == "unbounded"
+                      else "")
+    return cert.check_energies(m["z2"], m["phi_l2"] ** 2, 0.0, peaks=m["phi_peak_channel"])
+
+
+def _status(margins: list[tuple[str, Margin]]) -> tuple[str, str]:
+    bad = [(label, m) for label, m in margins if not m.held]
+    if not bad:
+        return "held", f"every one of the {len(margins)} checked responses is within the bound"
+    causes: dict[str, int] = {}
+    for _, m in bad:
+        causes[m.cause or m.verdict] = causes.get(m.cause or m.verdict, 0) + 1
+    counts = ", ".join(f"{c}: {k}" for c, k in causes.items())
+    if set(causes) == {"discretisation"}:
+        return "held within discretisation", (
+            f"{len(bad)} of {len(margins)} responses exceed the bound by less than the measured "
+            f"discretisation gap ({counts})")
+    return "violated", f"{len(bad)} of {len(margins)} responses exceed the bound ({counts})"
+
+
+def validate(game, worst: WorstCase | None, scenario_set: ScenarioSet, *,
+             baselines: Sequence[GainSet] = (), name: str = "tuned",
+             options: ValidationOptions | None = None,
+             progress: Callable[[dict], None] | None = None) -> Validation:
+    """Certificate, replay and baselines for the gains of ``worst`` (see the module docstring).
+
+    Args:
+        game: the :class:`~minmaxpid.Game` that was solved (its problem's Q, R, horizon).
+        worst: the saddle point (or None: no certificate, baselines only).
+        scenario_set: scenarios and Monte Carlo draw.  baselines: gain sets to compare.
+        name: the tuned gain set's name.  options: :class:`ValidationOptions`.
+        progress: called with the evaluation's progress dicts and {"event": "replay"}.
+    """
+    t0 = time.perf_counter()
+    options = ValidationOptions() if options is None else options
+    p = game.problem
+    gain_sets = list(baselines)
+    if worst is not None:
+        n_x, shape = p.loop.n_x, (p.horizon.N, p.loop.n_phi)
+        if np.shape(worst.k) != (n_x,) or np.shape(worst.delta) != (n_x,) \
+                or np.shape(worst.phi) != shape:
+            raise ValueError(f"the worst case must have k, δ of {n_x} and φ of shape {shape} "
+                             f"(the game's), got {np.shape(worst.k)}, {np.shape(worst.delta)}, "
+                             f"{np.shape(worst.phi)}")
+        gain_sets.insert(0, GainSet(name, worst.k, f"min–max synthesis, μ* = {worst.mu:.6g}"))
+    if not gain_sets:
+        raise ValueError("validate needs a worst case or at least one baseline gain set")
+    rep = None
+    if worst is not None and options.replay:
+        if progress is not None:
+            progress({"event": "replay"})
+        rep = replay(p, worst.k, worst.delta, worst.phi, mu=worst.mu, P0=game.P0_array,
+                     interpolation=options.interpolation,
+                     options=options.evaluation.simulator)
+    evaluation = evaluate(p, gain_sets, scenario_set, options=options.evaluation,
+                          progress=progress)
+    if worst is None:
+        return Validation("no certificate", "no saddle point to certify: baselines only", None,
+                          None, evaluation, {}, None, (), None, None, {},
+                          time.perf_counter() - t0)
+
+    ref = evaluation.nominal[name]
+    z2_d = float(objective(p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(worst.k),
+                           jnp.zeros(shape), 0.0))
+    gaps = {"fault_free": {"z2_discrete": z2_d, "z2_continuous": None, "gap": None}}
+    allowance = 0.0
+    if ref.bounded:
+        z2_c = float(ref.energy["z"])
+        gaps["fault_free"].update(z2_continuous=z2_c, gap=(z2_d - z2_c) / z2_c)
+        allowance = abs(z2_d - z2_c) / z2_c
+    if rep is not None and rep.status == "ok":
+        gaps["worst_case"] = {"z2_discrete": rep.z2_discrete, "z2_continuous": rep.z2_continuous,
+                              "gap": rep.z2_gap}
+        allowance = max(allowance, abs(rep.z2_gap))
+    gaps["allowance"] = allowance
+    cert = Certificate(worst.mu, worst.J, game.P0, phi_peak=np.abs(worst.phi).max(axis=0),
+                       discretisation=allowance)
+    margins = {s.name: cert.check(evaluation.responses[(s.name, name)])
+               for s in evaluation.scenarios}
+    mc = evaluation.monte_carlo
+    mc_margins = () if mc is None else tuple(_metrics_margin(cert, m) for m in mc.metrics[name])
+    replay_margin = None
+    if rep is not None:
+        replay_margin = (cert.check(rep.response, worst.delta) if rep.status != "ok" else
+                         cert.check_energies(rep.z2_continuous, rep.phi2_continuous, rep.delta2,
+                                             peaks=cert.phi_peak))
+    result = Validation("", "", name, cert, evaluation, margins, cert.check(ref), mc_margins, rep,
+                        replay_margin, gaps, 0.0)
+    status, reason = _status(result.all_margins())
+    return dataclasses.replace(result, status=status, reason=reason,
+                               seconds=time.perf_counter() - t0)
