@@ -256,6 +256,47 @@ def _tune_paragraph(record: dict, out_dir: Path) -> str:
             f"Results in {out_dir}/.")
 
 
+def _validate_after(result, config, args, printer):
+    """The validation of a synthesis (None when skipped or without a saddle point)."""
+    if getattr(args, "no_validate", False):
+        return None
+    if result.saddle is None:
+        printer.say("no saddle point: nothing to validate (run minmaxpid evaluate for the "
+                    "baselines)")
+        return None
+    from .cli_validate import run_validation, validation_summary
+    from .validation import WorstCase
+
+    val = run_validation(result.game, WorstCase.from_saddle(result.saddle), config,
+                         scenarios=args.scenarios, samples=args.samples, seed=args.seed,
+                         nominal=not args.no_nominal, printer=printer)
+    return val, validation_summary(val[1], VALIDATION_DIR)
+
+
+VALIDATION_DIR = "validation"
+
+
+def _build_run(tmp: Path, result, trajectories, record, validated) -> None:
+    """result.json, report.md, trajectories, figures, and validation/ when there is one."""
+    from .report.synthesis import build_tune
+    from .report.validation import build_validation
+
+    build_tune(tmp, result, trajectories, record)
+    if validated is not None:
+        (validation, vrec, ev_record), _ = validated
+        (tmp / VALIDATION_DIR).mkdir()
+        build_validation(tmp / VALIDATION_DIR, validation, vrec, ev_record, result.game.problem)
+
+
+def _stale(prefix: str = "") -> tuple[str, ...]:
+    from .report.evaluation import FIXED_FILES
+    from .report.synthesis import TUNE_FILES
+    from .report.validation import VALIDATION_FILES
+
+    inner = tuple(f"{VALIDATION_DIR}/{f}" for f in VALIDATION_FILES + FIXED_FILES)
+    return tuple(prefix + f for f in TUNE_FILES + inner)
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
     """``minmaxpid tune``: see the module docstring."""
     t_start = time.perf_counter()
@@ -263,14 +304,18 @@ def cmd_tune(args: argparse.Namespace) -> int:
     out_dir = Path(args.out)
     if out_dir.exists() and not out_dir.is_dir():
         raise NotADirectoryError(f"--out {out_dir}: exists and is not a directory")
-    from .report.synthesis import write_tune
+    from .report.outputs import write_tree
 
     problem = _load_checked(args.config, args)
     printer = ProgressPrinter()
     result, trajectories, record = _tune(problem, preset, str(args.config), printer)
+    validated = _validate_after(result, args.config, args, printer)
+    if validated is not None:
+        record["validation"] = validated[1]
     record["timing"]["total_s"] = time.perf_counter() - t_start
     printer.say(f"writing {out_dir}/")
-    write_tune(out_dir, result, trajectories, record)
+    write_tree(out_dir, lambda tmp: _build_run(tmp, result, trajectories, record, validated),
+               stale=_stale())
     print(_tune_paragraph(record, out_dir))
     return 0 if result.status == "converged" else 1
 
@@ -284,31 +329,34 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from .report.outputs import write_json
     from .report.paper import PAPER_MU, comparison, paper_markdown
     from .report.outputs import write_tree
-    from .report.synthesis import TUNE_FILES, build_tune
 
     config = paper_config()
     problem = _load_checked(config, args)
     runs = {}
     for preset in ("robust", "paper"):
         t0 = time.perf_counter()
-        result, trajectories, record = _tune(problem, preset, str(config), ProgressPrinter(preset))
+        printer = ProgressPrinter(preset)
+        result, trajectories, record = _tune(problem, preset, str(config), printer)
+        validated = _validate_after(result, config, args, printer)
+        if validated is not None:
+            record["validation"] = validated[1]
         record["timing"]["total_s"] = time.perf_counter() - t0
-        runs[preset] = (result, trajectories, record)
+        runs[preset] = (result, trajectories, record, validated)
     _progress("comparing with the paper's gains (99)")
     table = comparison(problem, {p: r[0] for p, r in runs.items()})
     total_s = time.perf_counter() - t_start
 
     def build(tmp: Path) -> None:
-        for preset, (result, trajectories, record) in runs.items():
+        for preset, (result, trajectories, record, validated) in runs.items():
             (tmp / preset).mkdir()
-            build_tune(tmp / preset, result, trajectories, record)
+            _build_run(tmp / preset, result, trajectories, record, validated)
         (tmp / "report.md").write_text(
             paper_markdown(table, {p: r[2] for p, r in runs.items()}, total_s), encoding="utf-8")
         write_json(tmp / "comparison.json", {"rows": table, "paper_mu": PAPER_MU,
                                              "config": str(config), "total_s": total_s})
 
     _progress(f"writing {out_dir}/")
-    write_tree(out_dir, build, stale=tuple(f"{p}/{f}" for p in runs for f in TUNE_FILES))
+    write_tree(out_dir, build, stale=tuple(f for p in runs for f in _stale(f"{p}/")))
     # (report.md and comparison.json at the top are always rewritten)
     for preset in runs:
         print(_tune_paragraph(runs[preset][2], out_dir / preset))
@@ -322,6 +370,15 @@ def _horizon_flags(parser: argparse.ArgumentParser, t_f: bool = True) -> None:
     if t_f:
         parser.add_argument("--t-f", metavar="T", dest="t_f", type=float, default=None,
                             help="final time in s, overrides [horizon] t_f")
+
+
+def _validate_flags(parser: argparse.ArgumentParser) -> None:
+    from .cli_validate import add_validation_flags
+
+    parser.add_argument("--no-validate", dest="no_validate", action="store_true",
+                        help="skip the validation after the synthesis (certificate, worst-case "
+                             "replay, baselines under the fault scenarios)")
+    add_validation_flags(parser)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -353,6 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="robust (default: uncertain initial state, cheap control) or paper "
                            "(Q = R = I, the paper's Problem 1)")
     _horizon_flags(tune)
+    _validate_flags(tune)
     tune.set_defaults(func=cmd_tune)
 
     paper = sub.add_parser(
@@ -362,11 +420,15 @@ def build_parser() -> argparse.ArgumentParser:
                     "paper's gains (99) with ours.")
     paper.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
     _horizon_flags(paper, t_f=False)
+    _validate_flags(paper)
     paper.set_defaults(func=cmd_paper, t_f=None)
 
-    from .cli_evaluate import add_evaluate_parser  # here: it imports this module's helpers
+    # here: they import this module's helpers
+    from .cli_evaluate import add_evaluate_parser
+    from .cli_validate import add_validate_parser
 
     add_evaluate_parser(sub)
+    add_validate_parser(sub)
     return parser
 
 

@@ -177,4 +177,14 @@ def paper_markdown(rows: list[dict], records: Mapping[str, Mapping[str, Any]],
                                                     key=lambda item: PRESET_ORDER.index(item[0]))]
     lines += ["## Runs", "", md_table(["preset", "status", "μ", "J*", "reason"], run_rows), ""]
     lines += _tables(rows) + _why(rows, records)
+    validated = [(name, r["validation"]) for name, r in sorted(records.items())
+                 if r.get("validation")]
+    if validated:
+        lines += ["## Validation in the independent simulator", ""]
+        for name, v in validated:
+            lines.append(f"- `{name}` preset: certificate **{v['status']}** — {v['reason']}; the "
+                         f"tuned gains against the nominal, initial and paper (99) gains per "
+                         f"fault class, with the margins: [{name}/{v['report']}]"
+                         f"({name}/{v['report']}).")
+        lines.append("")
     return "\n".join(lines).rstrip() + "\n"

@@ -224,6 +224,24 @@ def _figures(r: Mapping[str, Any]) -> list[str]:
     return lines
 
 
+def _validation(r: Mapping[str, Any]) -> list[str]:
+    v = r.get("validation")
+    if not v:
+        return []
+    rep = v.get("replay")
+    lines = ["## Validation", "",
+             f"The tuned gains were checked in the independent simulator ({fmt(v['seconds'], '.3g')}"
+             f" s): certificate **{v['status']}** — {v['reason']}."]
+    if rep:
+        lines.append(f"The worst case replayed there gives J = {fmt(rep['J_continuous'])} against "
+                     f"the game's J* = {fmt(rep['J_discrete'])} (‖z‖² {fmt(100 * rep['z2_gap'], '.3g')}"
+                     f" % apart; largest state difference {fmt(rep['state_error'], '.3g')}).")
+    lines.append(f"A baseline (nominal, initial or given gains) beats the tuned gains on "
+                 f"{v['worse']} (scenario, metric) pairs; the tables, the margins per scenario "
+                 f"and the Monte Carlo are in [{v['report']}]({v['report']}).")
+    return lines + [""]
+
+
 def tune_markdown(record: Mapping[str, Any]) -> str:
     """report.md for the JSON-ready result record of :func:`.synthesis.synthesis_record`."""
     rob = record["problem"]["robot"]["model"]
@@ -232,6 +250,7 @@ def tune_markdown(record: Mapping[str, Any]) -> str:
              f"**Status: {record['status']}.** {words}", "", f"Reason: {record['reason']}", "",
              f"μ = {fmt(record['mu'])}, γ = {fmt(record['gamma'])}, J* = {fmt(record['J'])}; "
              f"total time {fmt(record['timing']['total_s'], '.4g')} s.", ""]
-    for part in (_solved, _result, _bisection, _newton, _proposition1, _responses, _figures):
+    for part in (_solved, _result, _validation, _bisection, _newton, _proposition1, _responses,
+                 _figures):
         lines += part(record)
     return "\n".join(lines).rstrip() + "\n"

@@ -29,6 +29,7 @@ import numpy as np
 __all__ = ["Certificate", "Margin", "REASONS"]
 
 REASONS = ("unbounded", "discretisation", "outside the local region", "nonlinearity")
+ROUNDOFF = 1e-12  # a margin this far below zero (relative) is equality: the tight case
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,9 +40,9 @@ class Margin:
         z2: ‖z‖²_L2 of the response (game weights).  phi2: ‖φ‖²_L2 (all channels).
         delta2: δᵀP0δ of its initial-state offset.  bound: J* + μ*(phi2 + delta2).
         margin: bound − z2 (None when the response is not bounded).
-        relative: margin / bound.  verdict: "held", "violated" or "unbounded" (and
-        "failed" for an integrator failure).  reason: for a violation, one of :data:`REASONS`
-        with the numbers behind it; "" when held.
+        relative: margin / bound.  verdict: "held" (margin ≥ 0 up to round-off), "violated",
+        "unbounded" or "failed" (an integrator failure).  reason: the sentence with the numbers
+        behind a verdict other than "held".  cause: one of :data:`REASONS` ("" when held).
     """
 
     z2: float | None
@@ -132,7 +133,7 @@ class Certificate:
         bound = self.J + self.mu * (phi2 + delta2)
         margin = bound - z2
         relative = margin / bound if bound != 0 else math.copysign(math.inf, margin)
-        if margin >= 0:
+        if margin >= -ROUNDOFF * max(abs(bound), abs(z2)):
             return Margin(z2, phi2, delta2, bound, margin, relative, "held")
         cause, why = self._explain(z2, margin, peaks)
         return Margin(z2, phi2, delta2, bound, margin, relative, "violated", why, cause)

@@ -100,6 +100,15 @@ class Replay:
         return out
 
 
+def _samples(channel: int, t, values, interpolation: str) -> Samples:
+    """One channel as samples; held runs of equal values are merged (the same signal, but the
+    integrator restarts only where it jumps)."""
+    if interpolation == "hold":
+        keep = np.concatenate([[True], values[1:] != values[:-1]])
+        t, values = t[keep], values[keep]
+    return Samples(channel, t=t, values=values, interpolation=interpolation, source="worst case")
+
+
 def replay(problem, k, delta=None, phi=None, *, mu: float = 0.0, P0=None,
            interpolation: str = "hold", signal: Callable | None = None,
            options: SimulatorOptions | None = None) -> Replay:
@@ -137,8 +146,8 @@ def replay(problem, k, delta=None, phi=None, *, mu: float = 0.0, P0=None,
         if phi.shape != (N, n_phi) or not np.all(np.isfinite(phi)):
             raise ValueError(f"phi must be finite with shape ({N}, {n_phi}) (the problem's "
                              f"N and fault channels), got {phi.shape}")
-        faults = tuple(Samples(c, t=t[:N], values=phi[:, c], interpolation=interpolation,
-                               source="worst case") for c in range(n_phi) if np.any(phi[:, c]))
+        faults = tuple(_samples(c, t[:N], phi[:, c], interpolation)
+                       for c in range(n_phi) if np.any(phi[:, c]))
     P0 = np.eye(n_x) if P0 is None else np.asarray(P0, dtype=np.float64)
     delta2 = float(delta @ (P0 @ delta))
     x0 = problem.x0 + delta

@@ -161,7 +161,8 @@ def validate(game, worst: WorstCase | None, scenario_set: ScenarioSet, *,
     rep = None
     if worst is not None and options.replay:
         if progress is not None:
-            progress({"event": "replay"})
+            progress({"event": "replaying the worst case", "N": p.horizon.N,
+                      "interpolation": options.interpolation})
         rep = replay(p, worst.k, worst.delta, worst.phi, mu=worst.mu, P0=game.P0_array,
                      interpolation=options.interpolation,
                      options=options.evaluation.simulator)

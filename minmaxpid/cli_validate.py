@@ -1,0 +1,221 @@
+"""``minmaxpid validate``: certificate, worst-case replay and baselines for tuned gains (see
+:mod:`minmaxpid.cli`); also run by ``tune`` and ``paper`` after the synthesis.
+
+    minmaxpid validate RESULT.json --out DIR [--config CONFIG] [--gains FILE ...]
+                       [--gain-set NAME=... ...] [--scenarios FILE] [--samples N] [--seed S]
+                       [--no-nominal]
+
+RESULT.json is a ``tune`` result; its problem file (``problem.config``, looked up as written,
+then beside the result) is re-read with the result's N and t_f, and the game rebuilt from its
+preset (the weights must match the result's). The worst case φ* is read from the result's
+trajectory_worst.csv. Gain sets: "tuned", "nominal" (min_k J(k, φ = 0, δ = 0), computed here),
+"initial", the config's [evaluation.gains] (the paper's (99) in examples/paper.toml), then each
+--gains file and --gain-set. DIR gets validation.json, validation.md, replay.png and the
+evaluation's files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .cli import _version
+from .cli_evaluate import _evaluation_options
+from .report.progress import ProgressPrinter
+
+__all__ = ["add_validate_parser", "cmd_validate", "load_result", "run_validation"]
+
+
+def _config_path(record: dict, result: Path, given: str | None) -> Path:
+    if given is not None:
+        return Path(given)
+    named = (record.get("problem") or {}).get("config")
+    if not named:
+        raise ValueError(f"{result}: names no problem file (problem.config); give --config")
+    for candidate in (Path(named), result.parent / named, result.parent / Path(named).name):
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError(f"{result}: its problem file {named!r} is not found (as written or "
+                            f"beside the result); give --config CONFIG")
+
+
+def load_result(path: str | Path, config: str | None = None):
+    """(record, problem, game, worst case or None) of a saved ``tune`` result, checked."""
+    from .config import load_problem
+    from .problem import Horizon
+    from .synthesis import Game
+    from .validation import WorstCase
+
+    path = Path(path)
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"RESULT {path}: no such file") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ValueError(f"RESULT {path}: not a JSON file ({err})") from None
+    if not isinstance(record, dict) or "preset" not in record or "problem" not in record:
+        raise ValueError(f"RESULT {path}: not a minmaxpid tune result (no 'preset'/'problem')")
+    cfg = _config_path(record, path, config)
+    problem = load_problem(cfg)
+    rp = record["problem"]
+    problem = problem.replace(horizon=Horizon(rp["t_f"], rp["N"]))
+    game = Game.from_preset(problem, record["preset"])
+    for key, mine in (("Q", game.problem.weights.Q), ("R", game.problem.weights.R)):
+        if not np.allclose(np.asarray(rp[key], dtype=float), mine, rtol=1e-12, atol=0):
+            raise ValueError(f"RESULT {path}: its {key} differs from what {cfg} gives with the "
+                             f"{record['preset']!r} preset: {rp[key]} against {mine.tolist()}")
+    worst = None
+    if record.get("gains") and record.get("worst_case") and record.get("mu") is not None:
+        wc = record["worst_case"]
+        g = record["gains"]
+        k = np.array(g["K_P"] + g["K_D"] + g["K_I"], dtype=np.float64)
+        csv = path.parent / wc["phi_file"]
+        if not csv.is_file():
+            raise FileNotFoundError(f"RESULT {path}: the worst case file {csv} is missing")
+        with open(csv, encoding="ascii") as fh:
+            header = fh.readline().strip().split(",")
+        missing = [c for c in wc["phi_columns"] if c not in header]
+        if missing:
+            raise ValueError(f"{csv}: no column {missing[0]!r} (the worst case's faults)")
+        table = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
+        phi = table[:-1, [header.index(c) for c in wc["phi_columns"]]]  # row N: nan
+        worst = WorstCase(float(record["mu"]), float(record["J"]), k,
+                          np.asarray(wc["delta"], dtype=np.float64), phi)
+    return record, cfg, game, worst
+
+
+def _baselines(game, cfg, settings, files, gain_set_opts, nominal: bool, printer):
+    """initial, nominal (tuned here), config, file and option gain sets; nominal's record."""
+    from .evaluation.evaluate import GainSet
+    from .evaluation.gainsets import check_unique, collect_gain_sets
+    from .synthesis.nominal import tune_nominal
+
+    given = list(collect_gain_sets(game.problem, settings, files=files, options=gain_set_opts))
+    info = None
+    if nominal:
+        printer.say("nominal gains: min_k J(k, φ = 0, δ = 0) with the game's weights (Newton)")
+        nom = tune_nominal(game, progress=printer)
+        info = {"status": nom.status, "reason": nom.reason, "J": nom.J,
+                "iterations": len(nom.history), "seconds": nom.seconds,
+                "gains": np.asarray(nom.k).tolist()}
+        printer.say(f"nominal gains: {nom.status} (J = {nom.J:.6g}, {nom.seconds:.1f} s): "
+                    f"{nom.reason}")
+        given.insert(1, GainSet("nominal", np.asarray(nom.k), f"min_k J(k, φ = 0, δ = 0): "
+                                                              f"{nom.status}"))
+    return check_unique(given), info
+
+
+def run_validation(game, worst, cfg, *, scenarios=None, samples=None, seed=None, files=(),
+                   gain_set_opts=(), nominal: bool = True, printer=None, result=None):
+    """Validation, its record and the evaluation's record (nothing written)."""
+    from .config import load_evaluation_settings
+    from .evaluation.scenarios import load_scenarios
+    from .report.evaluation import evaluation_record
+    from .validation import ValidationOptions, validate
+
+    t0 = time.perf_counter()
+    printer = ProgressPrinter() if printer is None else printer
+    p = game.problem
+    settings = load_evaluation_settings(cfg)
+    scenario_file = settings.scenarios if scenarios is None else (
+        None if scenarios == "default" else scenarios)
+    scenario_set = load_scenarios(scenario_file, faults=p.faults, t_f=p.horizon.t_f)
+    eval_options = _evaluation_options(settings, samples, seed)
+    baselines, nominal_info = _baselines(game, cfg, settings, files, gain_set_opts, nominal,
+                                         printer)
+    if worst is not None and any(g.name == "tuned" for g in baselines):
+        raise ValueError("the gain set name 'tuned' is taken by the tuned gains; rename yours")
+    printer.say(f"validating: {'tuned, ' if worst is not None else ''}"
+                f"{', '.join(g.name for g in baselines)} under {len(scenario_set.scenarios)} "
+                f"scenarios of {scenario_set.source}, t_f = {p.horizon.t_f:g} s"
+                + (", and the worst case replayed" if worst is not None else ""))
+    validation = validate(game, worst, scenario_set, baselines=baselines,
+                          options=ValidationOptions(eval_options), progress=printer)
+    ev_record = evaluation_record(validation.evaluation, problem=p, scenario_set=scenario_set,
+                                  options=eval_options, config=str(cfg), version=_version())
+    from .report.validation import validation_record
+
+    record = validation_record(validation, problem=p, evaluation_record=ev_record,
+                               result=None if result is None else str(result),
+                               nominal=nominal_info, version=_version(),
+                               timing={"total_s": time.perf_counter() - t0})
+    printer.say(f"validation: {validation.status}: {validation.reason}")
+    return validation, record, ev_record
+
+
+def validation_summary(record: dict, folder: str) -> dict:
+    """What a tune result.json / report.md says of its validation."""
+    cert = record["certificate"]
+    return {"status": record["status"], "reason": record["reason"],
+            "report": f"{folder}/validation.md", "data": f"{folder}/validation.json",
+            "worse": len(record["worse"]) + len(record["worse_monte_carlo"]),
+            "replay": None if record["replay"] is None else {
+                k: record["replay"][k] for k in ("J_discrete", "J_continuous", "z2_gap",
+                                                 "state_error")},
+            "allowance": None if cert is None else cert["allowance"],
+            "seconds": record["timing"]["seconds"]}
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    """``minmaxpid validate``: see the module docstring."""
+    out_dir = Path(args.out)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise NotADirectoryError(f"--out {out_dir}: exists and is not a directory")
+    from .report.validation import write_validation
+
+    t0 = time.perf_counter()
+    record, cfg, game, worst = load_result(args.result, args.config)
+    printer = ProgressPrinter()
+    if worst is None:
+        printer.say(f"{args.result}: status {record['status']}, no saddle point: the baselines "
+                    "are evaluated, there is no certificate")
+    validation, vrec, ev_record = run_validation(
+        game, worst, cfg, scenarios=args.scenarios, samples=args.samples, seed=args.seed,
+        files=args.gains, gain_set_opts=args.gain_set, nominal=not args.no_nominal,
+        printer=printer, result=args.result)
+    vrec["timing"]["total_s"] = time.perf_counter() - t0
+    printer.say(f"writing {out_dir}/")
+    write_validation(out_dir, validation, vrec, ev_record, game.problem)
+    print(f"{game.problem.robot.name}, {record['preset']} preset: validation {vrec['status']} "
+          f"({vrec['reason']}); {len(vrec['worse'])} (scenario, metric) pairs where a baseline "
+          f"beats the tuned gains; {time.perf_counter() - t0:.1f} s. Report: "
+          f"{out_dir / 'validation.md'}.")
+    return 0 if vrec["status"] in ("held", "held within discretisation") else 1
+
+
+def add_validation_flags(parser: argparse.ArgumentParser) -> None:
+    """Flags shared by validate, tune and paper."""
+    parser.add_argument("--scenarios", metavar="FILE", default=None,
+                        help="scenario file (TOML; 'default': the packaged one)")
+    parser.add_argument("--samples", metavar="N", type=int, default=None,
+                        help="Monte Carlo samples of the validation (0: none)")
+    parser.add_argument("--seed", metavar="S", type=int, default=None, help="Monte Carlo seed")
+    parser.add_argument("--no-nominal", dest="no_nominal", action="store_true",
+                        help="skip the nominal-gains baseline (min_k J at φ = 0)")
+
+
+def add_validate_parser(sub) -> None:
+    """The ``validate`` sub-command and its flags."""
+    v = sub.add_parser(
+        "validate", help="check a tune result's certificate in the independent simulator, "
+                         "replay its worst case and compare baselines",
+        description="For a saved tune result: replay the worst case in the independent "
+                    "simulator, evaluate the tuned gains with the nominal, initial, config and "
+                    "given gain sets under the scenarios and the Monte Carlo draw, check the "
+                    "L2-gain certificate on every response, and write validation.md, "
+                    "validation.json, replay.png and the evaluation's files into DIR. Exit 1 "
+                    "when the certificate is violated beyond the discretisation gap.")
+    v.add_argument("result", metavar="RESULT.json", help="a tune result.json")
+    v.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    v.add_argument("--config", metavar="CONFIG", default=None,
+                   help="problem file (default: the one the result names)")
+    v.add_argument("--gains", metavar="FILE", action="append", default=[],
+                   help="more gain sets from a JSON file (as for evaluate); repeatable")
+    v.add_argument("--gain-set", metavar="NAME=K_P1,...,K_In", dest="gain_set",
+                   action="append", default=[], help="a gain set as 3n numbers; repeatable")
+    add_validation_flags(v)
+    v.set_defaults(func=cmd_validate)

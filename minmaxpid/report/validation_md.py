@@ -1,0 +1,224 @@
+"""validation.md, written from the JSON-ready records of :mod:`.validation` and the evaluation.
+
+    validation_markdown(record, evaluation_record) -> str
+
+Sections: the verdict; the certificate (what it promises); per fault class the tuned gains
+against every baseline with the certificate's margin; the Monte Carlo per class; where the
+tuned gains do worse, in plain words; the worst case replayed; violations; files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from .evaluation_md import best_marks
+from .synthesis_md import fmt, md_table
+
+__all__ = ["validation_markdown"]
+
+_KEYS = ("q_hat_l2", "u_l2", "incremental_gain", "peak_error_max", "steady_state_error_max",
+         "peak_torque_max")  # = report.validation.COMPARED (not imported: no cycle)
+VERDICT = {"held": "the bound held", "held within discretisation":
+           "the bound held up to the measured discretisation gap",
+           "violated": "the bound was exceeded", "no certificate": "no certificate"}
+
+
+def _num(v: Any) -> str:
+    return fmt(v, ".4g")
+
+
+def _label(ev: Mapping[str, Any], key: str) -> str:
+    m = ev["metrics"][key]
+    return f"{m['label']}, {m['unit']}" if m["unit"] else m["label"]
+
+
+def _margin_cell(m: Mapping[str, Any] | None) -> str:
+    if m is None:
+        return ""
+    if m["verdict"] in ("unbounded", "failed"):
+        return f"✗ {m['verdict']}"
+    text = f"{_num(m['margin'])} ({fmt(100 * m['relative'], '.3g')} %)"
+    return f"✓ {text}" if m["verdict"] == "held" else f"✗ {text}, {m['cause']}"
+
+
+def _certificate(r: Mapping[str, Any]) -> list[str]:
+    c = r["certificate"]
+    if c is None:
+        return ["## Certificate", "", "None: the synthesis found no saddle point, so there is "
+                "nothing to certify. The baselines are compared below.", ""]
+    d = r["discretisation"]
+    ff = d.get("fault_free", {})
+    wc = d.get("worst_case")
+    lines = ["## The certificate", "",
+             f"The saddle point at μ* = {_num(c['mu'])} (γ* = {_num(c['gamma'])}) with game "
+             f"value J* = {_num(c['J'])} promises, for the faults and initial errors where it is "
+             "the maximum (locally),", "",
+             "    ‖z‖²_L2 ≤ J* + μ* (‖φ‖²_L2 + δᵀP0δ),   z = (Q^½ q̂, R^½ u) over [0, t_f],", "",
+             f"with the game's weights. Each response below is checked in the independent "
+             f"simulator; margin = bound − ‖z‖² (and as a share of the bound). J* is a discrete "
+             f"quantity: on the tuned gains the discrete ‖z‖² is "
+             f"{fmt(100 * ff['gap'], '.3g') if ff.get('gap') is not None else 'n/a'} % off the "
+             "continuous one without faults"
+             + (f" and {fmt(100 * wc['gap'], '.3g')} % on the worst case" if wc else "")
+             + f"; a shortfall within {fmt(100 * d.get('allowance', 0.0), '.3g')} % of ‖z‖² is "
+             "put down to discretisation.", ""]
+    return lines
+
+
+def _class_tables(r: Mapping[str, Any], ev: Mapping[str, Any]) -> list[str]:
+    tuned = r["tuned"]
+    by_class: dict[str, list[str]] = {}
+    for s in ev["scenarios"]:
+        by_class.setdefault(s["class"], []).append(s["name"])
+    header = ["scenario", "gain set", *[_label(ev, k) for k in _KEYS], "certificate margin"]
+    lines = ["## Tuned gains against the baselines, by fault class", "",
+             "Lower is better; **bold**: the best gain set per metric within a scenario. The "
+             f"certificate covers the tuned gains (`{tuned}`) only." if tuned else
+             "Lower is better; **bold**: the best per metric within a scenario.", ""]
+    for cls, names in by_class.items():
+        rows = []
+        for name in names:
+            row = ev["results"][name]
+            bold = {k: best_marks({g: m[k] for g, m in row.items() if m["bounded"]}, True)
+                    for k in _KEYS}
+            for g, m in row.items():
+                if m["bounded"]:
+                    cells = [f"**{_num(m[k])}**" if g in bold[k] else _num(m[k]) for k in _KEYS]
+                else:
+                    cells = [m["status"]] + ["—"] * (len(_KEYS) - 1)
+                margin = _margin_cell(r["margins"].get(name)) if g == tuned else ""
+                rows.append([name, f"`{g}`", *cells, margin])
+        lines += [f"### Class `{cls}`", "", md_table(header, rows), ""]
+    return lines
+
+
+def _monte_carlo(r: Mapping[str, Any], ev: Mapping[str, Any]) -> list[str]:
+    mc = ev["monte_carlo"]
+    if mc is None:
+        return []
+    names = list(ev["gain_sets"])
+    cert = r["monte_carlo"]
+    header = ["class", "metric (median)", *[f"`{g}`" for g in names]]
+    rows = []
+    for cls, stats in mc["by_class"].items():
+        for k in ("q_hat_l2", "incremental_gain", "peak_error_max"):
+            med = {g: stats[g][k].get("median") for g in names}
+            bold = best_marks(med, True)
+            rows.append([cls, _label(ev, k),
+                         *[f"**{_num(med[g])}**" if g in bold else _num(med[g]) for g in names]])
+        if cert is not None:
+            c = cert["by_class"][cls]
+            rows.append([cls, "certificate held", *[
+                f"{c['held']} of {c['draws']} (least margin {fmt(100 * c['min_relative'], '.3g')} %)"
+                if g == r["tuned"] and c["min_relative"] is not None else
+                (f"{c['held']} of {c['draws']}" if g == r["tuned"] else "") for g in names]])
+    lines = ["## Monte Carlo, by fault class", "",
+             f"{mc['samples']} random faults (seed {mc['seed']}), the same draws for every gain "
+             "set; all statistics are in evaluation.md."]
+    if cert is not None:
+        lines[-1] += (f" The certificate held on {cert['held']} of {cert['draws']} draws"
+                      + ("." if not cert["causes"] else ": the others by cause " + ", ".join(
+                          f"{c} {k}" for c, k in cert["causes"].items()) + "."))
+    return lines + ["", md_table(header, rows), ""]
+
+
+def _worse(r: Mapping[str, Any], ev: Mapping[str, Any]) -> list[str]:
+    if r["tuned"] is None:
+        return []
+    items = r["worse"] + r["worse_monte_carlo"]
+    lines = ["## Where the tuned gains do worse", ""]
+    if not items:
+        return lines + ["Nowhere: on every scenario and every compared metric the tuned gains are "
+                        "within 1 % of the best baseline or better.", ""]
+    lines.append(f"On {len(items)} (scenario, metric) pairs a baseline beats the tuned gains by "
+                 "more than 1 % — the price of robustness, or a weakness; judge them. By metric:")
+    lines.append("")
+    by_metric: dict[str, list] = {}
+    for w in items:
+        by_metric.setdefault(w["metric"], []).append(w)
+    for key, group in by_metric.items():
+        ratios = [w["ratio"] for w in group if w["ratio"]]
+        spread = (f", by {fmt(min(ratios), '.3g')}–{fmt(max(ratios), '.3g')}×" if ratios else "")
+        winners = ", ".join(f"`{b}`" for b in dict.fromkeys(w["best"] for w in group))
+        lines.append(f"- **{_label(ev, key)}**: worse in {len(group)} "
+                     f"{'case' if len(group) == 1 else 'cases'}{spread} (best there: {winners}).")
+    lines += ["", "Each case:", ""]
+    for w in items:
+        what = _label(ev, w["metric"])
+        if w["tuned"] is None:
+            lines.append(f"- *{w['scenario']}*, {what}: the tuned gains have no value "
+                         f"(unbounded); `{w['best']}` has {_num(w['best_value'])}.")
+        else:
+            ratio = f", {fmt(w['ratio'], '.3g')}×" if w["ratio"] else ""
+            lines.append(f"- *{w['scenario']}*, {what}: tuned {_num(w['tuned'])} against "
+                         f"`{w['best']}` {_num(w['best_value'])}{ratio}.")
+    return lines + [""]
+
+
+def _replay(r: Mapping[str, Any]) -> list[str]:
+    p = r["replay"]
+    if p is None:
+        return []
+    rows = [["‖z‖² (game weights)", _num(p["z2_discrete"]), _num(p["z2_continuous"]),
+             f"{fmt(100 * p['z2_gap'], '.3g')} %"],
+            ["‖φ*‖²", _num(p["phi2_discrete"]), _num(p["phi2_continuous"]), ""],
+            ["δ*ᵀP0δ*", _num(p["delta2"]), _num(p["delta2"]), ""],
+            ["J = ‖z‖² − μ*(‖φ‖² + δᵀP0δ)", _num(p["J_discrete"]), _num(p["J_continuous"]),
+             _num(p["J_gap"])]]
+    return ["## The worst case replayed", "",
+            f"The game's worst case (x̄0 + δ*, φ* {p['interpolation']} on each step) simulated "
+            f"by the independent integrator. The states differ by at most "
+            f"{_num(p['state_error'])} (at t = {_num(p['state_error_t'])} s) and by "
+            f"{_num(p['final_error'])} at t_f; the certificate's margin on it is "
+            f"{_margin_cell(p['margin'])}.", "",
+            md_table(["quantity", "discrete (the game)", "continuous (replay)", "gap"], rows), "",
+            "Why they differ (docs/validation.md): the left-rectangle sum (55) is first order; "
+            "and φ* is not a smooth signal — it uses the three RK4 start-up steps and the grid's "
+            "Nyquist frequency, where AB4, which extrapolates f across the jumps of a held φ, is "
+            "not a faithful model of any continuous fault. For smooth faults the two agree to "
+            "4th order in N (tests/test_validation.py).", "", "![Worst case replayed](replay.png)",
+            ""]
+
+
+def _violations(r: Mapping[str, Any]) -> list[str]:
+    bad = [(name, m) for name, m in r["margins"].items() if m and m["verdict"] != "held"]
+    if r["replay"] and r["replay"]["margin"] and r["replay"]["margin"]["verdict"] != "held":
+        bad.append(("worst case replayed", r["replay"]["margin"]))
+    if not bad:
+        return []
+    rows = [[name, m["verdict"], m["cause"], m["reason"]] for name, m in bad]
+    return ["## Violations", "", md_table(["response", "verdict", "likely cause", "why"], rows),
+            ""]
+
+
+def _baselines(r: Mapping[str, Any], ev: Mapping[str, Any]) -> list[str]:
+    rows = []
+    for name, g in ev["gain_sets"].items():
+        rows.append([f"`{name}`", g.get("source", ""), ", ".join(_num(v) for v in g["K_P"]),
+                     ", ".join(_num(v) for v in g["K_D"]), ", ".join(_num(v) for v in g["K_I"])])
+    lines = ["## Gain sets", "", md_table(["gain set", "source", "K_P", "K_D", "K_I"], rows), ""]
+    nom = r.get("nominal_tuning")
+    if nom:
+        lines += [f"The nominal gains minimise J(k, φ = 0, δ = 0) with the game's weights by the "
+                  f"same Newton machinery (no fault player): {nom['status']} — {nom['reason']} "
+                  f"(J = {_num(nom['J'])}, {nom['iterations']} iterations, "
+                  f"{fmt(nom['seconds'], '.3g')} s).", ""]
+    return lines
+
+
+def validation_markdown(r: Mapping[str, Any], ev: Mapping[str, Any]) -> str:
+    """validation.md from the validation record and the evaluation record (JSON-ready)."""
+    lines = [f"# Validation of the tuned gains: {r['robot']}", "",
+             f"**{VERDICT.get(r['status'], r['status'])}** ({r['status']}): {r['reason']}. "
+             f"t_f = {_num(r['t_f'])} s, N = {r['N']}, {r['scheme']}; "
+             f"{fmt(r['timing']['seconds'], '.3g')} s." + (f" Result: `{r['result']}`."
+                                                           if r.get("result") else ""), ""]
+    for part in (_certificate(r), _class_tables(r, ev), _monte_carlo(r, ev), _worse(r, ev),
+                 _replay(r), _violations(r), _baselines(r, ev)):
+        lines += part
+    lines += ["## Files", "", "validation.json (everything above, per Monte Carlo draw too), "
+              "evaluation.md and evaluation.json (every metric of every gain set), the response "
+              "figures responses_*.png, montecarlo*.png" + (", replay.png" if r["replay"] else "")
+              + ".", ""]
+    return "\n".join(lines).rstrip() + "\n"
