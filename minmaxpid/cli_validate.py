@@ -104,7 +104,7 @@ def _baselines(game, cfg, settings, files, gain_set_opts, nominal: bool, printer
                 "gains": np.asarray(nom.k).tolist()}
         printer.say(f"nominal gains: {nom.status} (J = {nom.J:.6g}, {nom.seconds:.1f} s): "
                     f"{nom.reason}")
-        given.insert(1, GainSet("nominal", np.asarray(nom.k), f"min_k J(k, φ = 0, δ = 0): "
+        given.insert(0, GainSet("nominal", np.asarray(nom.k), f"min_k J(k, φ = 0, δ = 0): "
                                                               f"{nom.status}"))
     return check_unique(given), info
 

@@ -31,6 +31,7 @@ from minmaxpid.synthesis.game import game_objective
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "paper.toml"
 SHORT = ["--N", "400", "--t-f", "0.4"]
+QUICK = [*SHORT, "--no-validate"]  # the stand-in runs: the real run's validation is tested
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -70,7 +71,7 @@ def tuned(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(synthesis_module, "synthesize", spy)
         rc, stdout, stderr = run_main(["tune", config, "--out", out, "--preset", "robust",
-                                       *SHORT])
+                                       *SHORT, "--samples", "3"])
     result = json.loads((out / "result.json").read_text())
     return SimpleNamespace(out=out, rc=rc, stdout=stdout, stderr=stderr, config=config,
                            synthesis=captured["result"], result=result, base=base)
@@ -106,12 +107,64 @@ def test_exit_code_and_status(tuned):
 
 
 def test_every_file_written(tuned):
-    assert sorted(p.name for p in tuned.out.iterdir()) == sorted(TUNE_FILES)
+    assert sorted(p.name for p in tuned.out.iterdir()) == sorted(TUNE_FILES + ("validation",))
     assert sorted(tuned.result["files"]) == sorted(TUNE_FILES)
     for name in ("positions.png", "errors.png", "torques.png", "faults.png"):
         data = (tuned.out / name).read_bytes()
         assert data.startswith(PNG_MAGIC) and len(data) > 20_000, name
     assert not [p for p in tuned.out.parent.iterdir() if p.name.endswith(".partial")]
+
+
+def test_validation_after_tune(tuned):
+    """tune validates its gains: the folder, the link, and the certificate's own numbers."""
+    folder = tuned.out / "validation"
+    for name in ("validation.json", "validation.md", "replay.png", "evaluation.json",
+                 "evaluation.md"):
+        assert (folder / name).is_file(), name
+    v = json.loads((folder / "validation.json").read_text())
+    s = tuned.synthesis.saddle
+    assert v["certificate"]["mu"] == s.mu and v["certificate"]["J"] == s.J
+    assert list(v["gain_sets"]) == ["tuned", "nominal", "initial", "paper (99)"]
+    assert v["nominal_tuning"]["status"] and v["monte_carlo"]["draws"] == 3
+    for name, m in v["margins"].items():  # margin = J* + μ*‖φ‖² − ‖z‖² from the evaluation
+        r = json.loads((folder / "evaluation.json").read_text())["results"][name]["tuned"]
+        assert m["margin"] == pytest.approx(s.J + s.mu * r["phi_l2"] ** 2 - r["z2"], rel=1e-9)
+    replay = v["replay"]
+    assert replay["J_discrete"] == pytest.approx(s.J, rel=1e-9)  # the game's own worst case
+    assert replay["margin"]["margin"] == pytest.approx(s.J - replay["J_continuous"], rel=1e-9)
+    assert tuned.result["validation"]["status"] == v["status"]
+    assert "(validation/validation.md)" in (tuned.out / "report.md").read_text()
+    text = (folder / "validation.md").read_text()
+    for needle in ("## The certificate", "### Class `bias`", "## Where the tuned gains do worse",
+                   "## The worst case replayed", "`nominal`", "certificate margin"):
+        assert needle in text, needle
+
+
+def test_validate_command_on_a_saved_result(tuned, tmp_path):
+    out = tmp_path / "val"
+    rc, stdout, err = run_main(["validate", tuned.out / "result.json", "--out", out,
+                                "--samples", "0", "--no-nominal"])
+    assert rc in (0, 1), err
+    v = json.loads((out / "validation.json").read_text())
+    first = json.loads((tuned.out / "validation" / "validation.json").read_text())
+    assert v["certificate"] == first["certificate"]  # φ*, δ* read back from the files exactly
+    assert v["replay"]["J_discrete"] == first["replay"]["J_discrete"]
+    assert v["monte_carlo"] is None and "nominal" not in v["gain_sets"]
+    assert "validation" in stdout and str(out / "validation.md") in stdout
+
+
+def test_validate_bad_input(tuned, tmp_path):
+    rc, _, err = run_main(["validate", tmp_path / "none.json", "--out", tmp_path / "o"])
+    assert rc == 2 and "none.json: no such file" in err
+    (tmp_path / "x.json").write_text('{"a": 1}')
+    rc, _, err = run_main(["validate", tmp_path / "x.json", "--out", tmp_path / "o"])
+    assert rc == 2 and "not a minmaxpid tune result" in err
+    record = json.loads((tuned.out / "result.json").read_text())
+    record["problem"]["config"] = "gone.toml"
+    (tmp_path / "r.json").write_text(json.dumps(record))
+    rc, _, err = run_main(["validate", tmp_path / "r.json", "--out", tmp_path / "o"])
+    assert rc == 2 and "'gone.toml' is not found" in err and "--config" in err
+    assert not (tmp_path / "o").exists()
 
 
 def test_result_json_is_strict_json(tuned):
@@ -221,7 +274,7 @@ def test_converged_exits_0(tuned, tmp_path, monkeypatch):
     descent = {"gains": list(range(1, 10)), "threshold": 0.5, "evaluations": 7, "message": "ok"}
     initial = {**tuned.synthesis.initial, "descent": descent}
     stand_in(monkeypatch, tuned.synthesis, status="converged", reason="closed", initial=initial)
-    rc, _, err = run_main(["tune", tuned.config, "--out", tmp_path / "ok", *SHORT])
+    rc, _, err = run_main(["tune", tuned.config, "--out", tmp_path / "ok", *QUICK])
     assert rc == 0, err
     r = json.loads((tmp_path / "ok" / "result.json").read_text())
     assert r["status"] == "converged"
@@ -252,7 +305,7 @@ def test_no_feasible_mu_exits_1_with_files(tuned, tmp_path, monkeypatch):
     (out / "trajectory_worst.csv").write_text("from an earlier run")
     stand_in(monkeypatch, tuned.synthesis, status="no feasible mu", reason="none found",
              mu=None, gamma=None, saddle=None)
-    rc, stdout, _ = run_main(["tune", tuned.config, "--out", out, *SHORT])
+    rc, stdout, _ = run_main(["tune", tuned.config, "--out", out, *QUICK])
     assert rc == 1 and "no feasible mu" in stdout
     r = json.loads((out / "result.json").read_text())
     assert r["status"] == "no feasible mu" and r["gains"] is None and r["J"] is None
@@ -270,7 +323,7 @@ def test_failed_write_leaves_nothing(tuned, tmp_path, monkeypatch):
 
     stand_in(monkeypatch, tuned.synthesis)
     monkeypatch.setattr(report, "plot_positions", broken)  # after result.json and the CSVs
-    rc, _, err = run_main(["tune", tuned.config, "--out", tmp_path / "out", *SHORT])
+    rc, _, err = run_main(["tune", tuned.config, "--out", tmp_path / "out", *QUICK])
     assert rc == 2 and "minmaxpid: error: disk full" in err
     assert list(tmp_path.iterdir()) == []
 
@@ -279,7 +332,7 @@ def test_paper_command(tuned, tmp_path, monkeypatch):
     stand_in(monkeypatch, tuned.synthesis)
     monkeypatch.setattr(cli, "paper_config", lambda: short_config(tmp_path / "p.toml", True))
     out = tmp_path / "cmp"
-    rc, stdout, _ = run_main(["paper", "--out", out])
+    rc, stdout, _ = run_main(["paper", "--out", out, "--no-validate"])
     assert rc == (0 if tuned.synthesis.status == "converged" else 1)
     for preset in ("robust", "paper"):
         r = json.loads((out / preset / "result.json").read_text())
