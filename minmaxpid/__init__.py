@@ -16,7 +16,10 @@ The public API (everything else is internal):
   :class:`Game`, :func:`solve_saddle` → :class:`Saddle`, :func:`concavity_threshold`;
 * the evaluation under sensor faults — :func:`evaluate` → :class:`Evaluation`,
   :class:`GainSet`, :func:`load_scenarios`, :class:`Scenario`, :func:`simulate_scenarios`
-  (the independent SciPy simulator) and the fault kinds in :mod:`minmaxpid.evaluation`.
+  (the independent SciPy simulator) and the fault kinds in :mod:`minmaxpid.evaluation`;
+* trusting the result — :func:`validate` → :class:`Validation` (the L2-gain certificate per
+  scenario, the worst case replayed, baselines), :class:`Certificate`, :func:`replay`,
+  :func:`tune_nominal` (the fault-free baseline gains).
 """
 
 from . import _jax  # noqa: F401  (float64 before anything else)
@@ -28,19 +31,22 @@ from .evaluation import (Evaluation, EvaluationOptions, GainSet, Scenario, Simul
 from .loop import FaultModel, Gains
 from .objective import Weights, objective
 from .problem import Horizon, Problem, SolverOptions, Task
-from .synthesis import (Game, NewtonOptions, Saddle, Synthesis, SynthesisOptions,
-                        concavity_threshold, solve_saddle, synthesize)
+from .synthesis import (Game, Nominal, NewtonOptions, Saddle, Synthesis, SynthesisOptions,
+                        concavity_threshold, solve_saddle, synthesize, tune_nominal)
+from .validation import (Certificate, Replay, Validation, ValidationOptions, WorstCase, replay,
+                         validate)
 from .robots import (CylindricalRobot, LagrangianRobot, Planar2LinkRobot, Robot, make_robot,
                      model_constants)
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "ConfigError", "CylindricalRobot", "Evaluation", "EvaluationOptions", "FaultModel", "GainSet",
+    "Certificate", "ConfigError", "CylindricalRobot", "Evaluation", "EvaluationOptions", "FaultModel", "GainSet",
     "Gains", "Game", "Horizon", "HyperDual", "LagrangianRobot", "NewtonOptions",
-    "Planar2LinkRobot", "Problem", "Robot", "Saddle", "Scenario", "SimulatorOptions",
+    "Nominal", "Planar2LinkRobot", "Problem", "Replay", "Robot", "Saddle", "Scenario", "SimulatorOptions",
     "SolverOptions", "Synthesis", "SynthesisOptions", "Task", "Trajectory", "UnstableStepError",
-    "Weights", "concavity_threshold", "evaluate", "jacobian_hessian", "lift", "load_problem",
-    "load_scenarios", "make_robot", "model_constants", "objective", "simulate",
-    "simulate_scenarios", "solve_saddle", "synthesize", "value_grad_hessian",
+    "Validation", "ValidationOptions", "Weights", "WorstCase", "concavity_threshold", "evaluate", "jacobian_hessian", "lift", "load_problem",
+    "load_scenarios", "make_robot", "model_constants", "objective", "replay", "simulate",
+    "simulate_scenarios", "solve_saddle", "synthesize", "tune_nominal", "validate",
+    "value_grad_hessian",
 ]
