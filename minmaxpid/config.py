@@ -12,7 +12,8 @@ Schema (tables and keys; ``*`` = required; every other key has the default shown
     [task]        q0*, qd* ([n] rad or m), dq0 ([n], 0)
     [faults]      F_p, F_v (number s = s·I, or a matrix [n, s] as a list of rows; 1.0)
     [gains]*      K_P*, K_D*, K_I* ([n] positive diagonals)
-    [horizon]     t_f (s, 2.0), N (int ≥ 4, 2000), scheme ("ab4" | "rk4", "ab4")
+    [horizon]     t_f (s, 2.0), N (int ≥ 4, 2000), scheme ("ab4" | "rk4", "ab4"), quadrature
+                  ("rectangle" | "ab4", "rectangle"; the running cost's rule, docs/quadrature.md)
     [weights]     Q, R (number, [n] diagonal or [n, n] matrix; 1.0 = the paper's identity)
     [solver]      newton_tol (1e-4), bisection_tol (1e-3), max_newton_iterations (50),
                   max_bisection_steps (60), descent_iterations (20; 0 = no threshold descent)
@@ -42,7 +43,7 @@ import tomllib
 from collections.abc import Mapping
 from typing import Any
 
-from .discretize import SCHEMES
+from .discretize import QUADRATURES, SCHEMES
 from .evaluation.settings import EvaluationSettings
 from .expressions import parse_number
 from .loop import FaultModel, Gains
@@ -61,7 +62,7 @@ _SCHEMA: dict[str, dict[str, Any]] = {
     "task": {"q0": _REQUIRED, "qd": _REQUIRED, "dq0": None},
     "faults": {"F_p": 1.0, "F_v": 1.0},
     "gains": {"K_P": _REQUIRED, "K_D": _REQUIRED, "K_I": _REQUIRED},
-    "horizon": {"t_f": 2.0, "N": 2000, "scheme": "ab4"},
+    "horizon": {"t_f": 2.0, "N": 2000, "scheme": "ab4", "quadrature": "rectangle"},
     "weights": {"Q": 1.0, "R": 1.0},
     "solver": {"newton_tol": 1e-4, "bisection_tol": 1e-3, "max_newton_iterations": 50,
                "max_bisection_steps": 60, "descent_iterations": 20},
@@ -262,14 +263,15 @@ class _Builder:
                 for key in ("K_P", "K_D", "K_I")}
         return self.wrap(where, Gains, **diag)
 
-    def horizon(self) -> tuple[Horizon, str]:
+    def horizon(self) -> tuple[Horizon, str, str]:
         where = "[horizon]"
         t_f = self.number(where, "t_f", self.get("horizon", "t_f"))
         horizon = self.wrap(where, Horizon, t_f=t_f, N=self.get("horizon", "N"))
-        scheme = self.get("horizon", "scheme")
-        if scheme not in SCHEMES:
-            raise self.fail(where, f"scheme must be one of {sorted(SCHEMES)}, got {scheme!r}")
-        return horizon, scheme
+        for key, valid in (("scheme", sorted(SCHEMES)), ("quadrature", list(QUADRATURES))):
+            value = self.get("horizon", key)
+            if not isinstance(value, str) or value not in valid:
+                raise self.fail(where, f"{key} must be one of {valid}, got {value!r}")
+        return horizon, self.get("horizon", "scheme"), self.get("horizon", "quadrature")
 
     def weights(self, n: int) -> Weights:
         where = "[weights]"
@@ -340,12 +342,13 @@ class _Builder:
         task = self.task(n)
         faults = self.faults(n)
         gains = self.gains(n)
-        horizon, scheme = self.horizon()
+        horizon, scheme, quadrature = self.horizon()
         weights = self.weights(n)
         solver = self.solver()
         self.settings = self.evaluation(n)
         return self.wrap("", Problem, robot=robot, task=task, gains=gains, faults=faults,
-                         horizon=horizon, weights=weights, scheme_name=scheme, solver=solver)
+                         horizon=horizon, weights=weights, scheme_name=scheme, solver=solver,
+                         quadrature=quadrature)
 
 
 def _toml_quote(text: str) -> str:

@@ -3,12 +3,15 @@
 Definitions:
 - settling time of joint j: the first t_i after which |q̂_j| stays within ``band``·|q̂_j(0)|
   (2 % by default) up to t_N; None when not settled by t_N or when q̂_j(0) = 0;
-- cost terms: the two parts of eq. (55) at φ = 0, τ Σ_{i<N} q̂_iᵀQq̂_i and τ Σ_{i<N} u_iᵀRu_i.
+- cost terms: the two parts of eq. (55) at φ = 0, τ Σ_{i<N} q̂_iᵀQq̂_i and τ Σ_{i<N} u_iᵀRu_i
+  (with quadrature="ab4", τ Σ_{i<N} w_i q̂_iᵀQq̂_i and τ Σ_{i<N} w_i u_iᵀRu_i, docs/quadrature.md).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from .discretize.ab4 import quadrature_weights
 
 SETTLING_BAND = 0.02  # 2 % of each joint's initial error
 
@@ -30,9 +33,14 @@ def settling_times(t: np.ndarray, q_hat: np.ndarray, band: float = SETTLING_BAND
     return result
 
 
-def cost_terms(traj, weights) -> dict[str, float]:
-    """The position and control parts of J (eq. 55, left-rectangle sum over i < N)."""
+def cost_terms(traj, weights, quadrature: str = "rectangle") -> dict[str, float]:
+    """The position and control parts of J (eq. 55: left-rectangle sum over i < N by default;
+    ``quadrature="ab4"``: the problem's 4th-order weights w_i, as the objective sums them)."""
     tau = float(traj.t[1] - traj.t[0])
     q_hat, u = traj.q_hat[:-1], traj.u[:-1]
-    return {"position": tau * float(np.einsum("ij,jk,ik->", q_hat, weights.Q, q_hat)),
-            "control": tau * float(np.einsum("ij,jk,ik->", u, weights.R, u))}
+    if quadrature == "rectangle":  # the paper's (55), unchanged
+        return {"position": tau * float(np.einsum("ij,jk,ik->", q_hat, weights.Q, q_hat)),
+                "control": tau * float(np.einsum("ij,jk,ik->", u, weights.R, u))}
+    w = quadrature_weights(q_hat.shape[0], quadrature)
+    return {"position": tau * float(np.einsum("i,ij,jk,ik->", w, q_hat, weights.Q, q_hat)),
+            "control": tau * float(np.einsum("i,ij,jk,ik->", w, u, weights.R, u))}

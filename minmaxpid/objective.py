@@ -7,6 +7,14 @@ x_i are the discrete states of the scheme (AB4 by default), so J is a function o
 state, the gains and the N fault values. The left-rectangle sum is the paper's (55). The paper's
 weights are Q = R = I; Q and R are options (FORMULATION §4, §10). Units: J in
 (rad² or m²)·s + (N·m or N)²·s; μ makes μ‖φ‖² the same unit.
+
+The scheme's ``quadrature`` = "ab4" replaces the left sum of the state part S_i = q̂ᵀQq̂ + uᵀRu
+by a 4th-order rule with fixed weights w_i (:func:`~.discretize.ab4.quadrature_weights`):
+
+    J = τ Σ_{i<N} (w_i S_i − μ ‖φ_i‖²)
+
+The fault term stays the left sum: it is the exact L2 norm of the held (piecewise-constant) φ,
+and a negative weight (w_{N−2} = −1/6) would make the maximiser's problem non-concave.
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ._jax import jax, jnp
+from .discretize.ab4 import quadrature_weights
 from .discretize.simulate import rollout
 
 
@@ -87,21 +96,31 @@ class Weights:
         return cls(as_weight_matrix("Q", Q, n), as_weight_matrix("R", R, n))
 
 
-def stage_cost(loop, weights: Weights, x, k, phi, mu):
-    """F_i of eq. (56) with weights: q̂ᵀQq̂ + uᵀRu − μ‖φ‖² (scalar, without the factor τ).
+def state_cost(loop, weights: Weights, x, k, phi):
+    """S_i = q̂ᵀQq̂ + uᵀRu, the state part of F_i (56) (scalar, without the factor τ).
 
-    Args: x [3n], k [3n], phi [n_phi], mu scalar.
+    Args: x [3n], k [3n], phi [n_phi] (φ enters through u, eq. 13).
     """
     q_hat = x[: loop.n]
     u = loop.pid(x, k, phi)
     Q = jnp.asarray(weights.Q)
     R = jnp.asarray(weights.R)
-    return q_hat @ (Q @ q_hat) + u @ (R @ u) - mu * (phi @ phi)
+    return q_hat @ (Q @ q_hat) + u @ (R @ u)
+
+
+def stage_cost(loop, weights: Weights, x, k, phi, mu):
+    """F_i of eq. (56) with weights: q̂ᵀQq̂ + uᵀRu − μ‖φ‖² (scalar, without the factor τ).
+
+    Args: x [3n], k [3n], phi [n_phi], mu scalar.
+    """
+    return state_cost(loop, weights, x, k, phi) - mu * (phi @ phi)
 
 
 @partial(jax.jit, static_argnums=1)
 def objective(scheme, weights: Weights, x0, k, phi, mu):
     """J(k, φ; μ) = τ Σ_{i<N} F_i, eq. (55), on the scheme's discrete trajectory.
+
+    With ``scheme.quadrature == "ab4"``: J = τ Σ_{i<N} (w_i S_i − μ‖φ_i‖²) (module docstring).
 
     Args:
         scheme: ``AB4``/``RK4`` step map.  weights: Q, R (static).
@@ -111,9 +130,13 @@ def objective(scheme, weights: Weights, x0, k, phi, mu):
     """
     s = rollout(scheme, x0, k, phi)
     x = scheme.state(s[:-1])
-    F = jax.vmap(stage_cost, in_axes=(None, None, 0, None, 0, None))(
-        scheme.loop, weights, x, k, phi, mu)
-    return scheme.tau * jnp.sum(F)
+    if scheme.quadrature == "rectangle":  # the paper's (55), kept operation for operation
+        F = jax.vmap(stage_cost, in_axes=(None, None, 0, None, 0, None))(
+            scheme.loop, weights, x, k, phi, mu)
+        return scheme.tau * jnp.sum(F)
+    S = jax.vmap(state_cost, in_axes=(None, None, 0, None, 0))(scheme.loop, weights, x, k, phi)
+    w = jnp.asarray(quadrature_weights(phi.shape[0], scheme.quadrature))
+    return scheme.tau * jnp.sum(w * S - mu * jnp.sum(phi * phi, axis=1))
 
 
 @partial(jax.jit, static_argnums=1)

@@ -111,7 +111,8 @@ class Problem:
     Attributes:
         robot: the manipulator.  task: q0, q̇0, q_d.  faults: F_p, F_v.  gains: initial gains.
         horizon: t_f, N.  weights: Q, R (identity = the paper's).  scheme: 'ab4' or 'rk4'.
-        solver: tolerances.
+        solver: tolerances.  quadrature: the objective's rule for the running cost,
+            'rectangle' (the paper's left sum, eq. 55) or 'ab4' (4th order; docs/quadrature.md).
     """
 
     robot: Robot
@@ -122,6 +123,7 @@ class Problem:
     weights: Weights | None = None
     scheme_name: str = "ab4"
     solver: SolverOptions = dataclasses.field(default_factory=SolverOptions)
+    quadrature: str = "rectangle"
 
     def __post_init__(self):
         n = self.robot.n
@@ -135,7 +137,8 @@ class Problem:
             object.__setattr__(self, "weights", Weights.identity(n))
         if self.weights.Q.shape != (n, n):
             raise ValueError(f"Q and R must be {n}×{n}, got {self.weights.Q.shape}")
-        make_scheme(self.scheme_name, self.loop, self.horizon.tau)  # validates the name
+        # Validates the scheme's name and the quadrature.
+        make_scheme(self.scheme_name, self.loop, self.horizon.tau, self.quadrature)
 
     @property
     def n(self) -> int:
@@ -149,7 +152,7 @@ class Problem:
     @cached_property
     def scheme(self):
         """The discretisation (AB4 with RK4 start-up by default) with τ = t_f/N."""
-        return make_scheme(self.scheme_name, self.loop, self.horizon.tau)
+        return make_scheme(self.scheme_name, self.loop, self.horizon.tau, self.quadrature)
 
     @property
     def x0(self) -> np.ndarray:
@@ -178,7 +181,8 @@ class Problem:
         return simulate(self.scheme, self.x0, k, phi, n_steps=self.horizon.N)
 
     def objective(self, k=None, phi=None, mu: float = 0.0) -> float:
-        """J(k, φ; μ) of eq. (55)–(56) with the problem's weights (defaults: initial gains, φ = 0)."""
+        """J(k, φ; μ) of eq. (55)–(56) with the problem's weights and quadrature (defaults:
+        initial gains, φ = 0)."""
         k = self.k0 if k is None else np.asarray(k, dtype=np.float64)
         phi = np.zeros((self.horizon.N, self.loop.n_phi)) if phi is None else phi
         return float(objective(self.scheme, self.weights, self.x0, k, phi, mu))

@@ -13,6 +13,9 @@ keep this cheap:
   no 4·3n-wide Hessian is ever formed.
 * Start-up stages (RK4, i < 3) and every stage of the pure RK4 scheme are nonlinear in the
   whole w = (ŝ, k, φ): their full Jacobian/Hessian comes from hyper-dual evaluation of the step.
+* With the scheme's ``quadrature`` = "ab4", L_i = τ(w_i S_i + P_i), S the state part and
+  P = −μ‖φ‖² (docs/quadrature.md): S and P are lifted as two rows and combined with the fixed
+  weight w_i afterwards, which is linear, so L_z and L_zz stay exact.
 
 The solver needs the second derivatives contracted with a costate λ_{i+1} (Pantoja's stagewise
 Newton; FORMULATION §5): ``contracted_step_hessian`` returns λ_{i+1}ᵀ ∇²_w φ̂_i per stage.
@@ -25,8 +28,8 @@ from functools import partial
 from typing import NamedTuple
 
 from .._jax import jax, jnp
-from ..discretize.ab4 import AB4, AB4_WEIGHTS
-from ..objective import stage_cost
+from ..discretize.ab4 import AB4, AB4_WEIGHTS, quadrature_weights
+from ..objective import stage_cost, state_cost
 from ..loop.spd_solve import spd_solve
 from .directions import jacobian_hessian
 
@@ -36,7 +39,8 @@ class StageDerivatives(NamedTuple):
 
     Attributes:
         f: [N, n_x] loop right-hand side f_i.      f_z: [N, n_x, n_z].   f_zz: [N, n_x, n_z, n_z].
-        L: [N] stage cost τF_i (eq. 56 times τ).   L_z: [N, n_z].        L_zz: [N, n_z, n_z].
+        L: [N] stage cost τF_i (eq. 56 times τ; τ(w_i S_i − μ‖φ_i‖²) with the "ab4" quadrature).
+            L_z: [N, n_z].   L_zz: [N, n_z, n_z].
         full_z: [m, n_s, n_w], full_zz: [m, n_s, n_w, n_w] — step-map derivatives of the m
             stages that are not AB4-structured (the RK4 start-up; every stage for RK4).
     """
@@ -61,14 +65,20 @@ def _split_z(loop, z):
     return z[:n_x], z[n_x:n_x + n_k], z[n_x + n_k:]
 
 
+def _cost_rows(scheme, weights, mu, x, k, phi):
+    """[τF] (rectangle, eq. 56) or [S; −μ‖φ‖²] ("ab4", weighted by w_i in stage_derivatives)."""
+    if scheme.quadrature == "rectangle":
+        return (scheme.tau * stage_cost(scheme.loop, weights, x, k, phi, mu))[None]
+    return jnp.stack([state_cost(scheme.loop, weights, x, k, phi), -mu * (phi @ phi)])
+
+
 def _local_generic(scheme, weights, mu, z):
-    """[f; L] at z and its derivatives, hyper-dual over all n_z(n_z+1)/2 pairs of z."""
+    """[f; cost rows] at z and its derivatives, hyper-dual over all n_z(n_z+1)/2 pairs of z."""
     loop = scheme.loop
 
     def local(z):
         x, k, phi = _split_z(loop, z)
-        cost = scheme.tau * stage_cost(loop, weights, x, k, phi, mu)
-        return jnp.concatenate([loop.rhs(x, k, phi), cost[None]])
+        return jnp.concatenate([loop.rhs(x, k, phi), _cost_rows(scheme, weights, mu, x, k, phi)])
 
     return jacobian_hessian(local, z)
 
@@ -87,8 +97,7 @@ def _local_structured(scheme, weights, mu, z):
 
     def u_and_cost(z):  # polynomial in z: hyper-dual over all pairs is cheap here
         x, k, phi = _split_z(loop, z)
-        cost = scheme.tau * stage_cost(loop, weights, x, k, phi, mu)
-        return jnp.concatenate([loop.pid(x, k, phi), cost[None]])
+        return jnp.concatenate([loop.pid(x, k, phi), _cost_rows(scheme, weights, mu, x, k, phi)])
 
     def accel(y):
         q, dq, u = y[:n] + q_d, y[n:2 * n], y[2 * n:]
@@ -144,9 +153,18 @@ def stage_derivatives(scheme, weights, s, k, phi, mu, method: str = "structured"
 
     w = jnp.concatenate([s[:m], jnp.broadcast_to(k, (m, n_k)), phi[:m]], axis=1)
     _, full_z, full_zz = jax.vmap(lambda wi: jacobian_hessian(step_of_w, wi, 0))(w)
+    if scheme.quadrature == "rectangle":
+        L, L_z, L_zz = val[:, n_x], jac[:, n_x], hess[:, n_x]
+    else:
+        wq = jnp.asarray(quadrature_weights(N, scheme.quadrature))
+
+        def combine(a):  # a [N, n_x + 2, ...]: L = τ(w_i S + P), S in row n_x, P in row n_x + 1
+            w_i = wq.reshape((N,) + (1,) * (a.ndim - 2))
+            return scheme.tau * (w_i * a[:, n_x] + a[:, n_x + 1])
+
+        L, L_z, L_zz = combine(val), combine(jac), combine(hess)
     return StageDerivatives(f=val[:, :n_x], f_z=jac[:, :n_x], f_zz=hess[:, :n_x],
-                            L=val[:, n_x], L_z=jac[:, n_x], L_zz=hess[:, n_x],
-                            full_z=full_z, full_zz=full_zz)
+                            L=L, L_z=L_z, L_zz=L_zz, full_z=full_z, full_zz=full_zz)
 
 
 def _z_to_w(scheme):

@@ -6,6 +6,9 @@ discretisation of its own (``RK4``). Step map convention, shared with :mod:`.ab4
     scheme.initial(x0) -> s0 [n_s];   scheme.step(s, k, phi) -> s_next [n_s]
 
 For RK4 the extended state is the state itself, s = x ([3n]).
+
+Both schemes also carry the quadrature of the running cost (a static field, see
+:func:`.ab4.quadrature_weights`): "rectangle" (the paper's left sum, eq. 55) or "ab4".
 """
 
 from __future__ import annotations
@@ -14,6 +17,16 @@ import dataclasses
 
 from .._jax import jax, jnp
 from ..loop.closed_loop import ClosedLoop
+
+#: Quadratures of the running cost ∫ q̂ᵀQq̂ + uᵀRu dt (docs/quadrature.md); defined here, the
+#: module both schemes import, so that either can validate its field.
+QUADRATURES = ("rectangle", "ab4")
+
+
+def check_quadrature(quadrature) -> None:
+    """ValueError naming ``quadrature`` unless it is one of :data:`QUADRATURES`."""
+    if not isinstance(quadrature, str) or quadrature not in QUADRATURES:
+        raise ValueError(f"quadrature must be one of {list(QUADRATURES)}, got {quadrature!r}")
 
 
 def rk4_step(rhs, x, k, phi, tau: float, f0=None):
@@ -36,14 +49,19 @@ class RK4:
     Attributes:
         loop: the closed loop f(x, k, φ).
         tau: step τ = t_f / N (s).
+        quadrature: "rectangle" (eq. 55) or "ab4" (4th order), the running cost's rule.
     """
 
     loop: ClosedLoop
     tau: float
+    quadrature: str = "rectangle"
     # A static field, not a class attribute: JAX compares custom pytree nodes by their static
     # fields only (not their class), so AB4 and RK4 on the same loop must differ here.
     name: str = dataclasses.field(default="rk4", repr=False)
     n_startup = 0
+
+    def __post_init__(self):
+        check_quadrature(self.quadrature)
 
     @property
     def n_s(self) -> int:
@@ -66,4 +84,5 @@ class RK4:
 
 
 # τ is data (traced), the loop is static: one compilation serves every N of a problem.
-jax.tree_util.register_dataclass(RK4, data_fields=["tau"], meta_fields=["loop", "name"])
+jax.tree_util.register_dataclass(RK4, data_fields=["tau"],
+                                 meta_fields=["loop", "name", "quadrature"])
