@@ -21,6 +21,7 @@ import pytest
 
 import minmaxpid.cli as cli
 import minmaxpid.synthesis as synthesis_module
+import minmaxpid.synthesis.nominal as nominal_module
 from minmaxpid.cli import main
 from minmaxpid.config import load_problem
 from minmaxpid.problem import Horizon
@@ -67,9 +68,17 @@ def tuned(tmp_path_factory):
         captured["result"] = real(problem, preset, options, progress, **kwargs)
         return captured["result"]
 
+    def nominal(game, options=None, start=None, progress=None):
+        # tune_nominal's own tests cover it (tests/test_nominal.py); compiling its Hessian for
+        # this robot costs ~30 s, so the CLI wiring gets the initial gains under its name.
+        k = np.asarray(game.problem.k0)
+        return nominal_module.Nominal("stand-in", "the initial gains (test stand-in)", k,
+                                      float(game.problem.objective(k)), {}, (), 0.0)
+
     out = base / "out"
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(synthesis_module, "synthesize", spy)
+        mp.setattr(nominal_module, "tune_nominal", nominal)
         rc, stdout, stderr = run_main(["tune", config, "--out", out, "--preset", "robust",
                                        *SHORT, "--samples", "3"])
     result = json.loads((out / "result.json").read_text())
@@ -125,7 +134,7 @@ def test_validation_after_tune(tuned):
     s = tuned.synthesis.saddle
     assert v["certificate"]["mu"] == s.mu and v["certificate"]["J"] == s.J
     assert list(v["gain_sets"]) == ["tuned", "nominal", "initial", "paper (99)"]
-    assert v["nominal_tuning"]["status"] and v["monte_carlo"]["draws"] == 3
+    assert v["nominal_tuning"]["status"] == "stand-in" and v["monte_carlo"]["draws"] == 3
     for name, m in v["margins"].items():  # margin = J* + μ*‖φ‖² − ‖z‖² from the evaluation
         r = json.loads((folder / "evaluation.json").read_text())["results"][name]["tuned"]
         assert m["margin"] == pytest.approx(s.J + s.mu * r["phi_l2"] ** 2 - r["z2"], rel=1e-9)

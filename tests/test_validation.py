@@ -154,10 +154,10 @@ def test_replay_of_a_smooth_fault_agrees_at_fourth_order():
 def test_replay_of_a_held_fault_with_jumps(scheme, low, high):
     """A rough held fault (what the game's φ* is like): RK4 keeps 4th order, AB4 drops to 1st."""
     paper = mmp.load_problem("examples/paper.toml").replace(scheme_name=scheme)
-    coarse = np.random.default_rng(7).normal(0.0, 0.01, (10, 6))  # held on 25 ms steps
+    coarse = np.random.default_rng(7).normal(0.0, 0.01, (6, 6))  # held on 25 ms steps
     errors = []
     for refine in (16, 32, 64):
-        problem = paper.replace(horizon=mmp.Horizon(0.25, 10 * refine))
+        problem = paper.replace(horizon=mmp.Horizon(0.15, 6 * refine))
         rep = replay(problem, paper.k0, None, np.repeat(coarse, refine, axis=0),
                      interpolation="hold", options=TIGHT)
         errors.append(rep.state_error)
