@@ -150,7 +150,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     phi0 = np.zeros((h.N, problem.loop.n_phi))
     J = float(objective(problem.scheme, problem.weights, problem.x0, problem.k0, phi0, 0.0))
     objective_s = time.perf_counter() - t0
-    J_terms = cost_terms(traj, problem.weights)
+    J_terms = cost_terms(traj, problem.weights, problem.quadrature)
 
     # Smallest Re(τλ) over both linearisation points (AB4 needs > −0.3 on the real axis).
     tau_lams = h.tau * np.concatenate([eigs["set-point"], eigs["initial state"]])
@@ -163,6 +163,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                   "the value is the same for every mu",
         "gains": problem.gains.as_dict(),
         "t_f": h.t_f, "N": h.N, "tau": h.tau, "scheme": problem.scheme_name,
+        "quadrature": problem.quadrature,
         "robot": {"model": robot.name, "n": robot.n, "joint_types": list(robot.joint_types),
                   "parameters": robot.parameters()},
         "task": {"q0": problem.task.q0, "qd": problem.task.qd, "dq0": problem.task.dq0},
