@@ -141,6 +141,10 @@ def test_validation_after_tune(tuned):
     replay = v["replay"]
     assert replay["J_discrete"] == pytest.approx(s.J, rel=1e-9)  # the game's own worst case
     assert replay["margin"]["margin"] == pytest.approx(s.J - replay["J_continuous"], rel=1e-9)
+    assert [e["scale"] for e in v["ray"]] == [0.5, 2.0, 4.0]  # the stress runs along φ*
+    for e in v["ray"]:
+        assert e["bound"] == pytest.approx(s.J + e["scale"] ** 2 * (replay["margin"]["bound"] - s.J),
+                                           rel=1e-6)  # J* + μ s²(‖φ*‖² + δ*ᵀP0δ*)
     assert tuned.result["validation"]["status"] == v["status"]
     assert "(validation/validation.md)" in (tuned.out / "report.md").read_text()
     text = (folder / "validation.md").read_text()

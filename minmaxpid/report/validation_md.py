@@ -181,6 +181,19 @@ def _replay(r: Mapping[str, Any]) -> list[str]:
             ""]
 
 
+def _ray(r: Mapping[str, Any]) -> list[str]:
+    if not r.get("ray"):
+        return []
+    rows = [[f"{fmt(e['scale'], 'g')}", _num(e["z2"]), _num(e["bound"]), _margin_cell(e)]
+            for e in r["ray"]]
+    return ["## Along the worst case: where the local certificate ends", "",
+            "Stress runs, not part of the verdict: the worst case scaled, s·(δ*, φ*) from "
+            "x̄0 + sδ*, in the simulator. For a linear robot the margin would be ½(1 − s)²·c ≥ 0 "
+            "for every s (a concave quadratic game); for the real robot, where it turns negative "
+            "the fault is outside the region the saddle point speaks for.", "",
+            md_table(["s", "‖z‖²", "bound", "margin"], rows), ""]
+
+
 def _violations(r: Mapping[str, Any]) -> list[str]:
     bad = [(name, m) for name, m in r["margins"].items() if m and m["verdict"] != "held"]
     if r["replay"] and r["replay"]["margin"] and r["replay"]["margin"]["verdict"] != "held":
@@ -215,7 +228,7 @@ def validation_markdown(r: Mapping[str, Any], ev: Mapping[str, Any]) -> str:
              f"{fmt(r['timing']['seconds'], '.3g')} s." + (f" Result: `{r['result']}`."
                                                            if r.get("result") else ""), ""]
     for part in (_certificate(r), _class_tables(r, ev), _monte_carlo(r, ev), _worse(r, ev),
-                 _replay(r), _violations(r), _baselines(r, ev)):
+                 _replay(r), _ray(r), _violations(r), _baselines(r, ev)):
         lines += part
     lines += ["## Files", "", "validation.json (everything above, per Monte Carlo draw too), "
               "evaluation.md and evaluation.json (every metric of every gain set), the response "

@@ -33,7 +33,7 @@ from ..evaluation.faults import Fault, Samples, Scenario
 from ..evaluation.simulator import Response, SimulatorOptions, simulate_scenarios
 from ..objective import objective
 
-__all__ = ["Replay", "replay"]
+__all__ = ["Replay", "held_faults", "replay"]
 
 INTERPOLATIONS = ("hold", "linear")
 
@@ -109,6 +109,12 @@ def _samples(channel: int, t, values, interpolation: str) -> Samples:
     return Samples(channel, t=t, values=values, interpolation=interpolation, source="worst case")
 
 
+def held_faults(t, phi, interpolation: str = "hold") -> tuple:
+    """The fault samples φ [N, n_phi] at t [N] as one Samples fault per nonzero channel."""
+    return tuple(_samples(c, t, phi[:, c], interpolation)
+                 for c in range(phi.shape[1]) if np.any(phi[:, c]))
+
+
 def replay(problem, k, delta=None, phi=None, *, mu: float = 0.0, P0=None,
            interpolation: str = "hold", signal: Callable | None = None,
            options: SimulatorOptions | None = None) -> Replay:
@@ -146,8 +152,7 @@ def replay(problem, k, delta=None, phi=None, *, mu: float = 0.0, P0=None,
         if phi.shape != (N, n_phi) or not np.all(np.isfinite(phi)):
             raise ValueError(f"phi must be finite with shape ({N}, {n_phi}) (the problem's "
                              f"N and fault channels), got {phi.shape}")
-        faults = tuple(_samples(c, t[:N], phi[:, c], interpolation)
-                       for c in range(n_phi) if np.any(phi[:, c]))
+        faults = held_faults(t[:N], phi, interpolation)
     P0 = np.eye(n_x) if P0 is None else np.asarray(P0, dtype=np.float64)
     delta2 = float(delta @ (P0 @ delta))
     x0 = problem.x0 + delta

@@ -31,7 +31,9 @@ from ..evaluation.evaluate import Evaluation, EvaluationOptions, GainSet, evalua
 from ..evaluation.scenarios import ScenarioSet
 from ..objective import objective
 from .certificate import Certificate, Margin
-from .replay import INTERPOLATIONS, Replay, replay
+from ..evaluation.faults import Scenario
+from ..evaluation.simulator import simulate_scenarios
+from .replay import INTERPOLATIONS, Replay, held_faults, replay
 
 __all__ = ["Validation", "ValidationOptions", "WorstCase", "validate"]
 
@@ -56,13 +58,19 @@ class WorstCase:
 @dataclasses.dataclass(frozen=True)
 class ValidationOptions:
     """evaluation: scenario runs and Monte Carlo.  interpolation: how φ* is read in the replay
-    ("hold": the discrete model's convention).  replay: replay the worst case at all."""
+    ("hold": the discrete model's convention).  replay: replay the worst case at all.
+    ray: scales s of the stress runs s·(δ*, φ*) along the worst case (() for none): where the
+    local certificate stops holding."""
 
     evaluation: EvaluationOptions = dataclasses.field(default_factory=EvaluationOptions)
     interpolation: str = "hold"
     replay: bool = True
+    ray: tuple = (0.5, 2.0, 4.0)
 
     def __post_init__(self):
+        if not all(isinstance(s, (int, float)) and not isinstance(s, bool) and s > 0
+                   for s in self.ray):
+            raise ValueError(f"ray must hold positive scales, got {self.ray!r}")
         if self.interpolation not in INTERPOLATIONS:
             raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got "
                              f"{self.interpolation!r}")
@@ -79,6 +87,7 @@ class Validation:
         margins: scenario name -> :class:`Margin` of the tuned gains.
         reference_margin: the fault-free run's.  monte_carlo_margins: one per draw.
         replay: the worst case replayed (or None).  replay_margin: its margin, J* − J_cont.
+        ray: ((s, Margin), …) of the stress runs s·(δ*, φ*) in the simulator.
         discretisation: the measured discrete/continuous gaps.  seconds: wall time.
     """
 
@@ -94,6 +103,7 @@ class Validation:
     replay_margin: Margin | None
     discretisation: dict
     seconds: float
+    ray: tuple = ()
 
     def all_margins(self) -> list[tuple[str, Margin]]:
         """(label, margin) of every checked response."""
@@ -129,6 +139,18 @@ def _status(margins: list[tuple[str, Margin]]) -> tuple[str, str]:
             f"{len(bad)} of {len(margins)} responses exceed the bound by less than the measured "
             f"discretisation gap ({counts})")
     return "violated", f"{len(bad)} of {len(margins)} responses exceed the bound ({counts})"
+
+
+def _ray(p, worst: WorstCase, cert: Certificate, options: ValidationOptions) -> tuple:
+    """Margins of s·(δ*, φ*) for the scales of ``options.ray``, one batch in the simulator."""
+    t = np.arange(p.horizon.N) * p.horizon.tau
+    scales = tuple(float(s) for s in options.ray)
+    scenarios = [Scenario(f"worst case × {s:g}", "worst case",
+                          held_faults(t, s * worst.phi, options.interpolation)) for s in scales]
+    x0 = np.stack([p.x0 + s * worst.delta for s in scales])
+    responses = simulate_scenarios(p, worst.k, scenarios, x0=x0,
+                                   options=options.evaluation.simulator)
+    return tuple((s, cert.check(r, s * worst.delta)) for s, r in zip(scales, responses))
 
 
 def validate(game, worst: WorstCase | None, scenario_set: ScenarioSet, *,
@@ -198,8 +220,10 @@ def validate(game, worst: WorstCase | None, scenario_set: ScenarioSet, *,
         replay_margin = (cert.check(rep.response, worst.delta) if rep.status != "ok" else
                          cert.check_energies(rep.z2_continuous, rep.phi2_continuous, rep.delta2,
                                              peaks=cert.phi_peak))
+    ray = _ray(p, worst, cert, options) if options.ray else ()
     result = Validation("", "", name, cert, evaluation, margins, cert.check(ref), mc_margins, rep,
-                        replay_margin, gaps, 0.0)
+                        replay_margin, gaps, 0.0, ray)
+    # The stress runs probe beyond the worst case on purpose: reported, not part of the verdict.
     status, reason = _status(result.all_margins())
     return dataclasses.replace(result, status=status, reason=reason,
                                seconds=time.perf_counter() - t0)
