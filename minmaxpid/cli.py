@@ -1,8 +1,10 @@
 """Command line: ``minmaxpid <command> ...`` (also ``python -m minmaxpid``).
 
     minmaxpid simulate CONFIG --out DIR [--N N] [--t-f T]
-    minmaxpid tune CONFIG --out DIR [--preset robust|paper] [--N N] [--t-f T]
-    minmaxpid paper --out DIR [--N N]
+    minmaxpid tune CONFIG --out DIR [--preset robust|paper] [--N N] [--t-f T] [--no-validate]
+                   [--samples N] [--seed S] [--scenarios FILE] [--no-nominal]
+    minmaxpid paper --out DIR [--N N] [--no-validate] [...as tune]
+    minmaxpid validate RESULT.json --out DIR [--config CONFIG] [--gains FILE ...] [...as tune]
     minmaxpid evaluate CONFIG --out DIR [--gains FILE ...] [--gain-set NAME=K_P..,K_D..,K_I.. ...]
                        [--scenarios FILE] [--samples N] [--seed S] [--t-f T]
 
@@ -14,8 +16,9 @@ summary.json, trajectory.csv and three figures into DIR (see :mod:`minmaxpid.rep
 ``tune`` runs the min–max synthesis (:func:`minmaxpid.synthesis.synthesize`) with the preset's
 weights (FORMULATION §10), printing one line per μ trial and per Newton iteration on stderr, and
 writes result.json, report.md, the φ = 0 and worst-case trajectories and Figures 4–7 into DIR
-(see :mod:`minmaxpid.report.synthesis`). ``paper`` runs ``tune`` with both presets on the paper's
-experiment (examples/paper.toml; a copy ships in the package) into DIR/robust and DIR/paper, and
+(see :mod:`minmaxpid.report.synthesis`), then validates the tuned gains into DIR/validation/
+(:mod:`minmaxpid.cli_validate`; both commands live in :mod:`minmaxpid.cli_tune`). ``paper``
+runs ``tune`` with both presets on the paper's experiment (examples/paper.toml; a copy ships in the package) into DIR/robust and DIR/paper, and
 writes DIR/report.md (and comparison.json) comparing the paper's gains (99) with ours
 (:mod:`minmaxpid.report.paper`).
 
@@ -47,7 +50,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .report.progress import PROG, ProgressPrinter
+from .report.progress import PROG, ProgressPrinter  # noqa: F401  (ProgressPrinter: used as cli.ProgressPrinter)
 
 
 def _version() -> str:
@@ -204,173 +207,22 @@ def paper_config() -> Path:
     return repo if repo.is_file() else Path(__file__).resolve().parent / "data" / PAPER_CONFIG
 
 
-def _check_preset(preset: str) -> str:
-    if preset not in PRESETS:
-        raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {preset!r}")
-    return preset
-
-
-def _load_checked(config, args):
-    """The problem file with --N/--t-f applied and the initial gains' step checked."""
-    from .config import load_problem
-
-    problem = _apply_horizon_overrides(load_problem(config), args)
-    h = problem.horizon
-    try:
-        problem.check_stability()
-    except ValueError as err:  # UnstableStepError: say which file and horizon it was
-        raise type(err)(f"{config} (t_f = {h.t_f:g} s, N = {h.N}): {err}") from None
-    return problem
-
-
-def _tune(problem, preset: str, config: str, printer: ProgressPrinter):
-    """Synthesis + responses + result record (nothing written yet)."""
-    from .report.synthesis import responses, synthesis_record
-    from .synthesis import synthesize
-
-    h = problem.horizon
-    printer.say(f"{problem.robot.name}, n = {problem.n}, t_f = {h.t_f:g} s, N = {h.N} "
-                f"(τ = {h.tau:.4g} s), preset {preset}: compiling, Proposition 1 and the initial "
-                "gains' concavity threshold first")
-    t0 = time.perf_counter()
-    result = synthesize(problem, preset, progress=printer)
-    synthesis_s = time.perf_counter() - t0
-    mu = "n/a" if result.mu is None else f"{result.mu:.6g}"
-    printer.say(f"synthesis: {result.status} (μ = {mu}, "
-                f"{len(result.trials)} μ trials, {synthesis_s:.1f} s): {result.reason}")
-    t0 = time.perf_counter()
-    trajectories = responses(result)
-    record = synthesis_record(result, trajectories, config=config, version=_version(),
-                              timing={"synthesis_s": synthesis_s,
-                                      "responses_s": time.perf_counter() - t0})
-    return result, trajectories, record
-
-
-def _tune_paragraph(record: dict, out_dir: Path) -> str:
-    g = record["gains"]
-    gains = ("no tuned gains" if g is None else
-             f"K_P = {_fmt_vec(g['K_P'])}, K_D = {_fmt_vec(g['K_D'])}, K_I = {_fmt_vec(g['K_I'])}")
-    mu = "n/a" if record["mu"] is None else f"{record['mu']:.6g}"
-    J = "n/a" if record["J"] is None else f"{record['J']:.6g}"
-    return (f"{record['problem']['robot']['model']}, {record['preset']} preset: status "
-            f"{record['status']} ({record['reason']}); μ = {mu}, J* = {J}; {gains}. "
-            f"Results in {out_dir}/.")
-
-
-def _validate_after(result, config, args, printer):
-    """The validation of a synthesis (None when skipped or without a saddle point)."""
-    if getattr(args, "no_validate", False):
-        return None
-    if result.saddle is None:
-        printer.say("no saddle point: nothing to validate (run minmaxpid evaluate for the "
-                    "baselines)")
-        return None
-    from .cli_validate import run_validation, validation_summary
-    from .validation import WorstCase
-
-    val = run_validation(result.game, WorstCase.from_saddle(result.saddle), config,
-                         scenarios=args.scenarios, samples=args.samples, seed=args.seed,
-                         nominal=not args.no_nominal, printer=printer)
-    return val, validation_summary(val[1], VALIDATION_DIR)
-
-
-VALIDATION_DIR = "validation"
-
-
-def _build_run(tmp: Path, result, trajectories, record, validated) -> None:
-    """result.json, report.md, trajectories, figures, and validation/ when there is one."""
-    from .report.synthesis import build_tune
-    from .report.validation import build_validation
-
-    build_tune(tmp, result, trajectories, record)
-    if validated is not None:
-        (validation, vrec, ev_record), _ = validated
-        (tmp / VALIDATION_DIR).mkdir()
-        build_validation(tmp / VALIDATION_DIR, validation, vrec, ev_record, result.game.problem)
-
-
-def _stale(prefix: str = "") -> tuple[str, ...]:
-    from .report.evaluation import FIXED_FILES
-    from .report.synthesis import TUNE_FILES
-    from .report.validation import VALIDATION_FILES
-
-    inner = tuple(f"{VALIDATION_DIR}/{f}" for f in VALIDATION_FILES + FIXED_FILES)
-    return tuple(prefix + f for f in TUNE_FILES + inner)
-
-
-def cmd_tune(args: argparse.Namespace) -> int:
-    """``minmaxpid tune``: see the module docstring."""
-    t_start = time.perf_counter()
-    preset = _check_preset(args.preset)
-    out_dir = Path(args.out)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise NotADirectoryError(f"--out {out_dir}: exists and is not a directory")
-    from .report.outputs import write_tree
-
-    problem = _load_checked(args.config, args)
-    printer = ProgressPrinter()
-    result, trajectories, record = _tune(problem, preset, str(args.config), printer)
-    validated = _validate_after(result, args.config, args, printer)
-    if validated is not None:
-        record["validation"] = validated[1]
-    record["timing"]["total_s"] = time.perf_counter() - t_start
-    printer.say(f"writing {out_dir}/")
-    write_tree(out_dir, lambda tmp: _build_run(tmp, result, trajectories, record, validated),
-               stale=_stale())
-    print(_tune_paragraph(record, out_dir))
-    return 0 if result.status == "converged" else 1
-
-
-def cmd_paper(args: argparse.Namespace) -> int:
-    """``minmaxpid paper``: both presets on the paper's experiment, and the comparison."""
-    t_start = time.perf_counter()
-    out_dir = Path(args.out)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise NotADirectoryError(f"--out {out_dir}: exists and is not a directory")
-    from .report.outputs import write_json
-    from .report.paper import PAPER_MU, comparison, paper_markdown
-    from .report.outputs import write_tree
-
-    config = paper_config()
-    problem = _load_checked(config, args)
-    runs = {}
-    for preset in ("robust", "paper"):
-        t0 = time.perf_counter()
-        printer = ProgressPrinter(preset)
-        result, trajectories, record = _tune(problem, preset, str(config), printer)
-        validated = _validate_after(result, config, args, printer)
-        if validated is not None:
-            record["validation"] = validated[1]
-        record["timing"]["total_s"] = time.perf_counter() - t0
-        runs[preset] = (result, trajectories, record, validated)
-    _progress("comparing with the paper's gains (99)")
-    table = comparison(problem, {p: r[0] for p, r in runs.items()})
-    total_s = time.perf_counter() - t_start
-
-    def build(tmp: Path) -> None:
-        for preset, (result, trajectories, record, validated) in runs.items():
-            (tmp / preset).mkdir()
-            _build_run(tmp / preset, result, trajectories, record, validated)
-        (tmp / "report.md").write_text(
-            paper_markdown(table, {p: r[2] for p, r in runs.items()}, total_s), encoding="utf-8")
-        write_json(tmp / "comparison.json", {"rows": table, "paper_mu": PAPER_MU,
-                                             "config": str(config), "total_s": total_s})
-
-    _progress(f"writing {out_dir}/")
-    write_tree(out_dir, build, stale=tuple(f for p in runs for f in _stale(f"{p}/")))
-    # (report.md and comparison.json at the top are always rewritten)
-    for preset in runs:
-        print(_tune_paragraph(runs[preset][2], out_dir / preset))
-    print(f"Comparison with the paper's gains (99): {out_dir / 'report.md'}")
-    return 0 if all(r[0].status == "converged" for r in runs.values()) else 1
-
-
 def _horizon_flags(parser: argparse.ArgumentParser, t_f: bool = True) -> None:
     parser.add_argument("--N", metavar="N", type=int, default=None,
                         help="number of steps, overrides [horizon] N")
     if t_f:
         parser.add_argument("--t-f", metavar="T", dest="t_f", type=float, default=None,
                             help="final time in s, overrides [horizon] t_f")
+
+
+def _command(module: str, name: str):
+    """A sub-command's function, imported when it runs (its module imports this one)."""
+    def run(args: argparse.Namespace) -> int:
+        import importlib
+
+        return getattr(importlib.import_module(f"{__package__}.{module}"), name)(args)
+    run.__name__ = name
+    return run
 
 
 def _validate_flags(parser: argparse.ArgumentParser) -> None:
@@ -412,7 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
                            "(Q = R = I, the paper's Problem 1)")
     _horizon_flags(tune)
     _validate_flags(tune)
-    tune.set_defaults(func=cmd_tune)
+    tune.set_defaults(func=_command("cli_tune", "cmd_tune"))
 
     paper = sub.add_parser(
         "paper", help="reproduce the paper's experiment with both presets and compare",
@@ -422,7 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
     _horizon_flags(paper, t_f=False)
     _validate_flags(paper)
-    paper.set_defaults(func=cmd_paper, t_f=None)
+    paper.set_defaults(func=_command("cli_tune", "cmd_paper"), t_f=None)
 
     # here: they import this module's helpers
     from .cli_evaluate import add_evaluate_parser

@@ -1,0 +1,176 @@
+"""``minmaxpid tune`` and ``minmaxpid paper`` (see :mod:`minmaxpid.cli`): the synthesis, its
+files, and the validation after it (:mod:`minmaxpid.cli_validate`) into OUT/validation/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from . import cli
+from .cli import PRESETS, _apply_horizon_overrides, _fmt_vec, _progress, _version
+from .report.progress import ProgressPrinter
+
+__all__ = ["cmd_paper", "cmd_tune"]
+
+
+def _check_preset(preset: str) -> str:
+    if preset not in PRESETS:
+        raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {preset!r}")
+    return preset
+
+
+def _load_checked(config, args):
+    """The problem file with --N/--t-f applied and the initial gains' step checked."""
+    from .config import load_problem
+
+    problem = _apply_horizon_overrides(load_problem(config), args)
+    h = problem.horizon
+    try:
+        problem.check_stability()
+    except ValueError as err:  # UnstableStepError: say which file and horizon it was
+        raise type(err)(f"{config} (t_f = {h.t_f:g} s, N = {h.N}): {err}") from None
+    return problem
+
+
+def _tune(problem, preset: str, config: str, printer: ProgressPrinter):
+    """Synthesis + responses + result record (nothing written yet)."""
+    from .report.synthesis import responses, synthesis_record
+    from .synthesis import synthesize
+
+    h = problem.horizon
+    printer.say(f"{problem.robot.name}, n = {problem.n}, t_f = {h.t_f:g} s, N = {h.N} "
+                f"(τ = {h.tau:.4g} s), preset {preset}: compiling, Proposition 1 and the initial "
+                "gains' concavity threshold first")
+    t0 = time.perf_counter()
+    result = synthesize(problem, preset, progress=printer)
+    synthesis_s = time.perf_counter() - t0
+    mu = "n/a" if result.mu is None else f"{result.mu:.6g}"
+    printer.say(f"synthesis: {result.status} (μ = {mu}, "
+                f"{len(result.trials)} μ trials, {synthesis_s:.1f} s): {result.reason}")
+    t0 = time.perf_counter()
+    trajectories = responses(result)
+    record = synthesis_record(result, trajectories, config=config, version=_version(),
+                              timing={"synthesis_s": synthesis_s,
+                                      "responses_s": time.perf_counter() - t0})
+    return result, trajectories, record
+
+
+def _tune_paragraph(record: dict, out_dir: Path) -> str:
+    g = record["gains"]
+    gains = ("no tuned gains" if g is None else
+             f"K_P = {_fmt_vec(g['K_P'])}, K_D = {_fmt_vec(g['K_D'])}, K_I = {_fmt_vec(g['K_I'])}")
+    mu = "n/a" if record["mu"] is None else f"{record['mu']:.6g}"
+    J = "n/a" if record["J"] is None else f"{record['J']:.6g}"
+    return (f"{record['problem']['robot']['model']}, {record['preset']} preset: status "
+            f"{record['status']} ({record['reason']}); μ = {mu}, J* = {J}; {gains}. "
+            f"Results in {out_dir}/.")
+
+
+def _validate_after(result, config, args, printer):
+    """The validation of a synthesis (None when skipped or without a saddle point)."""
+    if getattr(args, "no_validate", False):
+        return None
+    if result.saddle is None:
+        printer.say("no saddle point: nothing to validate (run minmaxpid evaluate for the "
+                    "baselines)")
+        return None
+    from .cli_validate import run_validation, validation_summary
+    from .validation import WorstCase
+
+    val = run_validation(result.game, WorstCase.from_saddle(result.saddle), config,
+                         scenarios=args.scenarios, samples=args.samples, seed=args.seed,
+                         nominal=not args.no_nominal, printer=printer)
+    return val, validation_summary(val[1], VALIDATION_DIR)
+
+
+VALIDATION_DIR = "validation"
+
+
+def _build_run(tmp: Path, result, trajectories, record, validated) -> None:
+    """result.json, report.md, trajectories, figures, and validation/ when there is one."""
+    from .report.synthesis import build_tune
+    from .report.validation import build_validation
+
+    build_tune(tmp, result, trajectories, record)
+    if validated is not None:
+        (validation, vrec, ev_record), _ = validated
+        (tmp / VALIDATION_DIR).mkdir()
+        build_validation(tmp / VALIDATION_DIR, validation, vrec, ev_record, result.game.problem)
+
+
+def _stale(prefix: str = "") -> tuple[str, ...]:
+    from .report.evaluation import FIXED_FILES
+    from .report.synthesis import TUNE_FILES
+    from .report.validation import VALIDATION_FILES
+
+    inner = tuple(f"{VALIDATION_DIR}/{f}" for f in VALIDATION_FILES + FIXED_FILES)
+    return tuple(prefix + f for f in TUNE_FILES + inner)
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    """``minmaxpid tune``: see the module docstring."""
+    t_start = time.perf_counter()
+    preset = _check_preset(args.preset)
+    out_dir = Path(args.out)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise NotADirectoryError(f"--out {out_dir}: exists and is not a directory")
+    from .report.outputs import write_tree
+
+    problem = _load_checked(args.config, args)
+    printer = ProgressPrinter()
+    result, trajectories, record = _tune(problem, preset, str(args.config), printer)
+    validated = _validate_after(result, args.config, args, printer)
+    if validated is not None:
+        record["validation"] = validated[1]
+    record["timing"]["total_s"] = time.perf_counter() - t_start
+    printer.say(f"writing {out_dir}/")
+    write_tree(out_dir, lambda tmp: _build_run(tmp, result, trajectories, record, validated),
+               stale=_stale())
+    print(_tune_paragraph(record, out_dir))
+    return 0 if result.status == "converged" else 1
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    """``minmaxpid paper``: both presets on the paper's experiment, and the comparison."""
+    t_start = time.perf_counter()
+    out_dir = Path(args.out)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise NotADirectoryError(f"--out {out_dir}: exists and is not a directory")
+    from .report.outputs import write_json
+    from .report.paper import PAPER_MU, comparison, paper_markdown
+    from .report.outputs import write_tree
+
+    config = cli.paper_config()  # looked up at run time: tests point it elsewhere
+    problem = _load_checked(config, args)
+    runs = {}
+    for preset in ("robust", "paper"):
+        t0 = time.perf_counter()
+        printer = ProgressPrinter(preset)
+        result, trajectories, record = _tune(problem, preset, str(config), printer)
+        validated = _validate_after(result, config, args, printer)
+        if validated is not None:
+            record["validation"] = validated[1]
+        record["timing"]["total_s"] = time.perf_counter() - t0
+        runs[preset] = (result, trajectories, record, validated)
+    _progress("comparing with the paper's gains (99)")
+    table = comparison(problem, {p: r[0] for p, r in runs.items()})
+    total_s = time.perf_counter() - t_start
+
+    def build(tmp: Path) -> None:
+        for preset, (result, trajectories, record, validated) in runs.items():
+            (tmp / preset).mkdir()
+            _build_run(tmp / preset, result, trajectories, record, validated)
+        (tmp / "report.md").write_text(
+            paper_markdown(table, {p: r[2] for p, r in runs.items()}, total_s), encoding="utf-8")
+        write_json(tmp / "comparison.json", {"rows": table, "paper_mu": PAPER_MU,
+                                             "config": str(config), "total_s": total_s})
+
+    _progress(f"writing {out_dir}/")
+    write_tree(out_dir, build, stale=tuple(f for p in runs for f in _stale(f"{p}/")))
+    # (report.md and comparison.json at the top are always rewritten)
+    for preset in runs:
+        print(_tune_paragraph(runs[preset][2], out_dir / preset))
+    print(f"Comparison with the paper's gains (99): {out_dir / 'report.md'}")
+    return 0 if all(r[0].status == "converged" for r in runs.values()) else 1
