@@ -181,8 +181,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
     printer.say(f"writing {out_dir}/")
     write_validation(out_dir, validation, vrec, ev_record, game.problem)
     print(f"{game.problem.robot.name}, {record['preset']} preset: validation {vrec['status']} "
-          f"({vrec['reason']}); {len(vrec['worse'])} (scenario, metric) pairs where a baseline "
-          f"beats the tuned gains; {time.perf_counter() - t0:.1f} s. Report: "
+          f"({vrec['reason']}); a baseline beats the tuned gains on {len(vrec['worse'])} "
+          f"(scenario, metric) pairs and {len(vrec['worse_monte_carlo'])} Monte Carlo class "
+          f"medians; {time.perf_counter() - t0:.1f} s. Report: "
           f"{out_dir / 'validation.md'}.")
     return 0 if vrec["status"] in ("held", "held within discretisation") else 1
 

@@ -237,7 +237,8 @@ def _validation(r: Mapping[str, Any]) -> list[str]:
                      f"the game's J* = {fmt(rep['J_discrete'])} (‖z‖² {fmt(100 * rep['z2_gap'], '.3g')}"
                      f" % apart; largest state difference {fmt(rep['state_error'], '.3g')}).")
     lines.append(f"A baseline (nominal, initial or given gains) beats the tuned gains on "
-                 f"{v['worse']} (scenario, metric) pairs; the tables, the margins per scenario "
+                 f"{v['worse']} (scenario or Monte Carlo class, metric) pairs, listed there; the "
+                 "tables, the margins per scenario "
                  f"and the Monte Carlo are in [{v['report']}]({v['report']}).")
     return lines + [""]
 
