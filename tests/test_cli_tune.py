@@ -328,6 +328,21 @@ def test_no_feasible_mu_exits_1_with_files(tuned, tmp_path, monkeypatch):
     assert "no tuned gains" in (out / "report.md").read_text()
 
 
+def test_validate_without_a_saddle_point_evaluates_the_baselines(tuned, tmp_path, monkeypatch):
+    stand_in(monkeypatch, tuned.synthesis, status="no feasible mu", reason="none found",
+             mu=None, gamma=None, saddle=None)
+    run_main(["tune", tuned.config, "--out", tmp_path / "none", *QUICK])
+    rc, stdout, err = run_main(["validate", tmp_path / "none" / "result.json", "--out",
+                                tmp_path / "val", "--samples", "0", "--no-nominal"])
+    assert rc == 1, err  # nothing was certified
+    v = json.loads((tmp_path / "val" / "validation.json").read_text())
+    assert v["status"] == "no certificate" and v["certificate"] is None and v["replay"] is None
+    assert list(v["gain_sets"]) == ["initial", "paper (99)"] and v["worse"] == []
+    assert "no saddle point" in err
+    assert "None: the synthesis found no saddle point" in (tmp_path / "val" /
+                                                          "validation.md").read_text()
+
+
 def test_failed_write_leaves_nothing(tuned, tmp_path, monkeypatch):
     import minmaxpid.report.synthesis as report
 
