@@ -145,6 +145,11 @@ def test_validation_after_tune(tuned):
     for e in v["ray"]:
         assert e["bound"] == pytest.approx(s.J + e["scale"] ** 2 * (replay["margin"]["bound"] - s.J),
                                            rel=1e-6)  # J* + μ s²(‖φ*‖² + δ*ᵀP0δ*)
+    assert list(v["slowest_pole"]) == list(v["gain_sets"])
+    lam = v["slowest_pole"]["initial"]  # against the eigenvalues of the linearised loop
+    eigs = tuned.synthesis.game.problem.check_stability(tuned.synthesis.game.problem.k0)
+    assert lam["re"] == pytest.approx(max(e.real for e in eigs["set-point"]), rel=1e-9)
+    assert min(abs(complex(lam["re"], lam["im"]) - e) for e in eigs["set-point"]) < 1e-9
     assert tuned.result["validation"]["status"] == v["status"]
     assert "(validation/validation.md)" in (tuned.out / "report.md").read_text()
     text = (folder / "validation.md").read_text()

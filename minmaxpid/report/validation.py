@@ -134,6 +134,8 @@ def validation_record(validation: "Validation", *, problem: "Problem",
         "monte_carlo": _monte_carlo(validation),
         "replay": replay,
         "gain_sets": evaluation_record["gain_sets"],
+        "slowest_pole": {name: {"re": lam.real, "im": lam.imag}
+                         for name, lam in validation.poles.items()},
         "nominal_tuning": nominal,
         "worse": [] if tuned is None else worse_than(evaluation_record["results"], tuned),
         "worse_monte_carlo": [] if tuned is None else _worse_mc(evaluation_record, tuned),

@@ -139,7 +139,8 @@ def _worse(r: Mapping[str, Any], ev: Mapping[str, Any]) -> list[str]:
         by_metric.setdefault(w["metric"], []).append(w)
     for key, group in by_metric.items():
         ratios = [w["ratio"] for w in group if w["ratio"]]
-        spread = (f", by {fmt(min(ratios), '.3g')}–{fmt(max(ratios), '.3g')}×" if ratios else "")
+        lo, hi = (fmt(min(ratios), ".3g"), fmt(max(ratios), ".3g")) if ratios else ("", "")
+        spread = "" if not ratios else (f", by {lo}×" if lo == hi else f", by {lo}–{hi}×")
         winners = ", ".join(f"`{b}`" for b in dict.fromkeys(w["best"] for w in group))
         lines.append(f"- **{_label(ev, key)}**: worse in {len(group)} "
                      f"{'case' if len(group) == 1 else 'cases'}{spread} (best there: {winners}).")
@@ -206,11 +207,23 @@ def _violations(r: Mapping[str, Any]) -> list[str]:
 
 
 def _baselines(r: Mapping[str, Any], ev: Mapping[str, Any]) -> list[str]:
+    poles = r.get("slowest_pole") or {}
+
+    def pole(name: str) -> str:
+        p = poles.get(name)
+        if p is None:
+            return ""
+        return _num(p["re"]) + (f" ± {_num(abs(p['im']))}j" if p["im"] else "")
     rows = []
     for name, g in ev["gain_sets"].items():
         rows.append([f"`{name}`", g.get("source", ""), ", ".join(_num(v) for v in g["K_P"]),
-                     ", ".join(_num(v) for v in g["K_D"]), ", ".join(_num(v) for v in g["K_I"])])
-    lines = ["## Gain sets", "", md_table(["gain set", "source", "K_P", "K_D", "K_I"], rows), ""]
+                     ", ".join(_num(v) for v in g["K_D"]), ", ".join(_num(v) for v in g["K_I"]),
+                     pole(name)])
+    lines = ["## Gain sets", "", md_table(["gain set", "source", "K_P", "K_D", "K_I",
+                                           "slowest pole at the set-point, 1/s"], rows), "",
+             "The slowest pole is the eigenvalue of the loop linearised at the set-point with the "
+             "largest real part: the closer to 0, the slower and less damped the last mode, which "
+             "a finite-horizon cost barely sees.", ""]
     nom = r.get("nominal_tuning")
     if nom:
         lines += [f"The nominal gains minimise J(k, φ = 0, δ = 0) with the game's weights by the "

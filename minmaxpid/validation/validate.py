@@ -31,6 +31,7 @@ from ..evaluation.evaluate import Evaluation, EvaluationOptions, GainSet, evalua
 from ..evaluation.scenarios import ScenarioSet
 from ..objective import objective
 from .certificate import Certificate, Margin
+from ..discretize.stability import loop_eigenvalues
 from ..evaluation.faults import Scenario
 from ..evaluation.simulator import simulate_scenarios
 from .replay import INTERPOLATIONS, Replay, held_faults, replay
@@ -88,6 +89,8 @@ class Validation:
         reference_margin: the fault-free run's.  monte_carlo_margins: one per draw.
         replay: the worst case replayed (or None).  replay_margin: its margin, J* − J_cont.
         ray: ((s, Margin), …) of the stress runs s·(δ*, φ*) in the simulator.
+        poles: gain set name -> the slowest eigenvalue (largest real part, 1/s) of the loop
+            linearised at the set-point: how well damped each gain set is.
         discretisation: the measured discrete/continuous gaps.  seconds: wall time.
     """
 
@@ -104,6 +107,7 @@ class Validation:
     discretisation: dict
     seconds: float
     ray: tuple = ()
+    poles: dict = dataclasses.field(default_factory=dict)
 
     def all_margins(self) -> list[tuple[str, Margin]]:
         """(label, margin) of every checked response."""
@@ -139,6 +143,12 @@ def _status(margins: list[tuple[str, Margin]]) -> tuple[str, str]:
             f"{len(bad)} of {len(margins)} responses exceed the bound by less than the measured "
             f"discretisation gap ({counts})")
     return "violated", f"{len(bad)} of {len(margins)} responses exceed the bound ({counts})"
+
+
+def _slowest(p, k) -> complex:
+    """The eigenvalue with the largest real part at the set-point (x = 0, φ = 0)."""
+    lams = loop_eigenvalues(p.loop, np.zeros(p.loop.n_x), k)
+    return complex(max(lams, key=lambda l: (l.real, abs(l.imag))))
 
 
 def _ray(p, worst: WorstCase, cert: Certificate, options: ValidationOptions) -> tuple:
@@ -190,10 +200,11 @@ def validate(game, worst: WorstCase | None, scenario_set: ScenarioSet, *,
                      options=options.evaluation.simulator)
     evaluation = evaluate(p, gain_sets, scenario_set, options=options.evaluation,
                           progress=progress)
+    poles = {g.name: _slowest(p, g.k) for g in gain_sets}
     if worst is None:
         return Validation("no certificate", "no saddle point to certify: baselines only", None,
                           None, evaluation, {}, None, (), None, None, {},
-                          time.perf_counter() - t0)
+                          time.perf_counter() - t0, poles=poles)
 
     ref = evaluation.nominal[name]
     z2_d = float(objective(p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(worst.k),
@@ -222,7 +233,7 @@ def validate(game, worst: WorstCase | None, scenario_set: ScenarioSet, *,
                                              peaks=cert.phi_peak))
     ray = _ray(p, worst, cert, options) if options.ray else ()
     result = Validation("", "", name, cert, evaluation, margins, cert.check(ref), mc_margins, rep,
-                        replay_margin, gaps, 0.0, ray)
+                        replay_margin, gaps, 0.0, ray, poles)
     # The stress runs probe beyond the worst case on purpose: reported, not part of the verdict.
     status, reason = _status(result.all_margins())
     return dataclasses.replace(result, status=status, reason=reason,
