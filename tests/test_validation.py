@@ -172,4 +172,5 @@ def test_replay_checks_its_input():
         replay(paper, paper.k0, np.full(9, np.nan), np.zeros((100, 6)))
     with pytest.raises(ValueError, match="interpolation must be one of"):
         replay(paper, paper.k0, None, np.zeros((100, 6)), interpolation="cubic")
-    assert isinstance(Certificate(1.0, 0.0).check_energies(0.5, 0.0), Margin)
+    zero = Certificate(1.0, 0.0).check_energies(0.5, 0.0)  # a zero bound: relative = −inf
+    assert isinstance(zero, Margin) and zero.verdict == "violated" and zero.relative == -np.inf

@@ -4,6 +4,8 @@
                                                  the scenario's nonzero fault signals φ_c(t)
     plot_montecarlo(samples, path)               one box per gain set for each scalar metric
     plot_montecarlo_by_class(samples, classes, path)   ‖q̂‖_L2 and ‖z−z⁰‖²/‖φ‖² per class
+    plot_replay(replay, path)                    a replayed worst case: continuous against
+                                                 discrete q̂_j, and the state difference
 
 ``samples`` is the per-sample table of evaluation.json's Monte Carlo: gain set -> metric key ->
 one value per sample (None where the run has no value: unbounded, or never settled). Gain sets
@@ -28,8 +30,10 @@ from .plots import DPI, _joint_label, _units
 
 if TYPE_CHECKING:
     from ..evaluation.simulator import Response
+    from ..validation import Replay
 
-__all__ = ["COLOURS", "plot_montecarlo", "plot_montecarlo_by_class", "plot_scenario_responses"]
+__all__ = ["COLOURS", "plot_montecarlo", "plot_montecarlo_by_class", "plot_replay",
+           "plot_scenario_responses"]
 
 #: One colour per gain set, in order (matplotlib's tab10, cycled with line styles beyond 10).
 COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
@@ -227,4 +231,33 @@ def plot_montecarlo_by_class(samples: Mapping[str, Mapping[str, Sequence]],
                                for i, n in enumerate(names)], fontsize=8, loc="upper right")
     axes[1, 0].set_xticks(range(len(groups)), groups, fontsize=9)
     axes[1, 0].set_xlabel("fault class", fontsize=9.5)
+    return _save(fig, path)
+
+
+def plot_replay(rep: "Replay", path: str | os.PathLike, *,
+                joint_types: Sequence[str] | None = None,
+                title: str = "Worst case replayed") -> Figure:
+    """q̂_j of a replayed worst case, continuous (line) and discrete (dashed), one panel per
+    joint, and below them the largest state difference on the grid (log scale).
+
+    Args: rep: a :class:`~minmaxpid.validation.Replay` (t [N+1], x_discrete, x_continuous
+    [N+1, 3n], error [N+1]).  path: the PNG.  joint_types: for the units (rad or m).
+    """
+    n = rep.x_discrete.shape[1] // 3
+    units = _units(joint_types, n, 0)
+    fig, axes = _figure(n + 1, 1, title, sharex=True)
+    for j, ax in enumerate(axes[:n, 0]):
+        ax.plot(rep.t, rep.x_continuous[:, j], label="continuous (SciPy DOP853)", **_style(0))
+        ax.plot(rep.t, rep.x_discrete[:, j], label=f"discrete (φ* read as {rep.interpolation})",
+                **{**_style(3), "linestyle": "--", "linewidth": 0.9})
+        ax.set_ylabel(f"$\\hat q_{{{j + 1}}}$ ({units[j]})", fontsize=9.5)
+        ax.set_title(_joint_label(j, joint_types), fontsize=9.5, loc="left")
+        if j == 0:
+            ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
+    ax = axes[n, 0]
+    ax.semilogy(rep.t, np.maximum(rep.error, 1e-16), **_style(2))
+    ax.set_ylabel("max $|\\Delta x|$", fontsize=9.5)
+    ax.set_xlabel("time t (s)", fontsize=9.5)
+    ax.margins(x=0.0)
+    fig.align_ylabels()
     return _save(fig, path)

@@ -17,12 +17,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from .evaluation import FIXED_FILES, build_evaluation
+from .evaluation_plots import plot_replay
 from .outputs import json_ready, write_json, write_tree
-from .validation_md import validation_markdown
+from .validation_md import COMPARED, validation_markdown
 
 if TYPE_CHECKING:
     from ..problem import Problem
@@ -32,9 +31,6 @@ __all__ = ["COMPARED", "VALIDATION_FILES", "validation_record", "worse_than", "w
 
 SCHEMA = "minmaxpid.validation/1"
 VALIDATION_FILES = ("validation.json", "validation.md", "replay.png")
-#: Metrics of the comparison tables and of "where the tuned gains do worse".
-COMPARED = ("q_hat_l2", "u_l2", "incremental_gain", "peak_error_max", "steady_state_error_max",
-            "peak_torque_max")
 
 
 def _margin(m) -> dict[str, Any] | None:
@@ -158,39 +154,14 @@ def _worse_mc(evaluation_record: Mapping[str, Any], tuned: str) -> list[dict[str
     return rows
 
 
-def plot_replay(validation: "Validation", path: str | os.PathLike, *, title: str) -> None:
-    """q̂_j of the worst case, discrete (markers) and continuous (lines), and the state error."""
-    rep = validation.replay
-    n = rep.x_discrete.shape[1] // 3
-    fig = Figure(figsize=(7.0, 1.2 + 2.0 * (n + 1)), dpi=110, layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(n + 1, 1, sharex=True, squeeze=False)[:, 0]
-    fig.suptitle(title, fontsize=11, fontweight="bold")
-    for j in range(n):
-        ax = axes[j]
-        ax.plot(rep.t, rep.x_continuous[:, j], color="C0", linewidth=1.3,
-                label="continuous (SciPy DOP853)")
-        ax.plot(rep.t, rep.x_discrete[:, j], color="C3", linewidth=0.9, linestyle="--",
-                label=f"discrete ({rep.interpolation} replay of φ*)")
-        ax.set_ylabel(f"$\\hat q_{{{j + 1}}}$", fontsize=9.5)
-        ax.grid(True, alpha=0.35)
-        if j == 0:
-            ax.legend(fontsize=8, loc="upper right")
-    ax = axes[n]
-    ax.semilogy(rep.t, np.maximum(rep.error, 1e-16), color="C2", linewidth=1.0)
-    ax.set_ylabel("max |Δx|", fontsize=9.5)
-    ax.set_xlabel("time t (s)", fontsize=9.5)
-    ax.grid(True, alpha=0.35)
-    fig.savefig(os.fspath(path))
-
-
 def build_validation(tmp: Path, validation: "Validation", record: Mapping[str, Any],
                      evaluation_record: Mapping[str, Any], problem: "Problem") -> None:
     """Write validation.json, validation.md, replay.png and the evaluation's files into ``tmp``."""
     build_evaluation(tmp, validation.evaluation, evaluation_record, problem)
     write_json(tmp / "validation.json", record)
     if validation.replay is not None:
-        plot_replay(validation, tmp / "replay.png",
+        plot_replay(validation.replay, tmp / "replay.png",
+                    joint_types=tuple(problem.robot.joint_types),
                     title=f"Worst case replayed — {problem.robot.name}")
     (tmp / "validation.md").write_text(
         validation_markdown(json_ready(record), json_ready(evaluation_record)), encoding="utf-8")

@@ -15,10 +15,11 @@ from typing import Any
 from .evaluation_md import best_marks
 from .synthesis_md import fmt, md_table
 
-__all__ = ["validation_markdown"]
+__all__ = ["COMPARED", "validation_markdown"]
 
-_KEYS = ("q_hat_l2", "u_l2", "incremental_gain", "peak_error_max", "steady_state_error_max",
-         "peak_torque_max")  # = report.validation.COMPARED (not imported: no cycle)
+#: Metrics of the comparison tables and of "where the tuned gains do worse".
+COMPARED = ("q_hat_l2", "u_l2", "incremental_gain", "peak_error_max", "steady_state_error_max",
+            "peak_torque_max")
 VERDICT = {"held": "the bound held", "held within discretisation":
            "the bound held up to the measured discretisation gap",
            "violated": "the bound was exceeded", "no certificate": "no certificate"}
@@ -71,7 +72,7 @@ def _class_tables(r: Mapping[str, Any], ev: Mapping[str, Any]) -> list[str]:
     by_class: dict[str, list[str]] = {}
     for s in ev["scenarios"]:
         by_class.setdefault(s["class"], []).append(s["name"])
-    header = ["scenario", "gain set", *[_label(ev, k) for k in _KEYS], "certificate margin"]
+    header = ["scenario", "gain set", *[_label(ev, k) for k in COMPARED], "certificate margin"]
     lines = ["## Tuned gains against the baselines, by fault class", "",
              "Lower is better; **bold**: the best gain set per metric within a scenario. The "
              f"certificate covers the tuned gains (`{tuned}`) only." if tuned else
@@ -81,12 +82,12 @@ def _class_tables(r: Mapping[str, Any], ev: Mapping[str, Any]) -> list[str]:
         for name in names:
             row = ev["results"][name]
             bold = {k: best_marks({g: m[k] for g, m in row.items() if m["bounded"]}, True)
-                    for k in _KEYS}
+                    for k in COMPARED}
             for g, m in row.items():
                 if m["bounded"]:
-                    cells = [f"**{_num(m[k])}**" if g in bold[k] else _num(m[k]) for k in _KEYS]
+                    cells = [f"**{_num(m[k])}**" if g in bold[k] else _num(m[k]) for k in COMPARED]
                 else:
-                    cells = [m["status"]] + ["—"] * (len(_KEYS) - 1)
+                    cells = [m["status"]] + ["—"] * (len(COMPARED) - 1)
                 margin = _margin_cell(r["margins"].get(name)) if g == tuned else ""
                 rows.append([name, f"`{g}`", *cells, margin])
         lines += [f"### Class `{cls}`", "", md_table(header, rows), ""]

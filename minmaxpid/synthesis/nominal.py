@@ -14,8 +14,7 @@ relative to k0 (``options.gain_floor``, ``gain_ceiling``) with their KKT view of
 (:func:`.trust_region.bounded`), the trust-region / Levenberg–Marquardt step in scaled variables
 (:func:`.trust_region.bounded_step`), :func:`.trust_region.alpha_to_bounds`, the strong-Wolfe
 line search on J(k) (:func:`.linesearch.wolfe_search`) and the admissibility test of
-``saddle._Game.admissible`` (positive gains, discrete loop stable at x̄0 and at the set-point,
-:func:`..discretize.stability.check_step`); an inadmissible trial is refused (StepRejected).
+:func:`.saddle.check_admissible` (positive gains, loop stable at x̄0 and at the set-point); an inadmissible trial is refused (StepRejected).
 The outer loop is :func:`.saddle.solve_saddle`'s without the maximiser.
 
 Statuses (as solve_saddle): "converged" (‖∇_k J‖∞ ≤ tol on the free gains and H ≻ 0 on them),
@@ -39,15 +38,10 @@ from functools import partial
 import numpy as np
 
 from .._jax import jax, jnp
-from ..discretize.stability import UnstableStepError, check_step
 from .game import Game, game_objective
 from .linesearch import StepRejected, wolfe_search
-from .saddle import STALL, NewtonOptions
-from .trust_region import LM_FLOOR, alpha_to_bounds, bounded, bounded_step
-
-
-class _Unstable(StepRejected):
-    """A trial refused because the (continuous or discrete) loop would be unstable."""
+from .saddle import STALL, NewtonOptions, UnstableTrial, check_admissible
+from .trust_region import LM_FLOOR, alpha_to_bounds, bounded, bounded_step, next_radius
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,7 +128,7 @@ def tune_nominal(game: Game, options: NewtonOptions = NewtonOptions(), start=Non
         raise TypeError(f"options must be a NewtonOptions, got {type(options).__name__}")
     t0 = time.perf_counter()
     p = game.problem
-    scheme, weights, N, n_x = p.scheme, p.weights, p.horizon.N, p.loop.n_x
+    scheme, weights, N = p.scheme, p.weights, p.horizon.N
     x_bar0 = jnp.asarray(p.x0)
     k0 = np.asarray(p.k0, dtype=np.float64)
     lo, hi = options.gain_floor * k0, options.gain_ceiling * k0
@@ -151,15 +145,7 @@ def tune_nominal(game: Game, options: NewtonOptions = NewtonOptions(), start=Non
     unstable: list[float] = []  # the current line search's steps α refused as unstable
 
     def admissible(k) -> None:
-        # saddle._Game.admissible: refuse non-positive gains and an unstable discrete loop.
-        if not np.all(k > 0):
-            j = int(np.argmin(k))
-            raise StepRejected(f"gain k[{j}] would be {float(k[j]):.4g} ≤ 0")
-        try:
-            check_step(scheme, k, {"initial state": np.asarray(x_bar0),
-                                   "set-point": np.zeros(n_x)}, p.horizon.t_f)
-        except UnstableStepError as exc:
-            raise _Unstable(f"unstable loop: {exc}") from None
+        check_admissible(scheme, k, x_bar0, p.horizon.t_f)
 
     def evaluate(k):
         J, g, H = _derivatives(scheme, weights, x_bar0, jnp.asarray(k), N)
@@ -224,7 +210,7 @@ def tune_nominal(game: Game, options: NewtonOptions = NewtonOptions(), start=Non
             trial = k + alpha * d
             try:
                 admissible(trial)
-            except _Unstable:
+            except UnstableTrial:
                 unstable.append(alpha)
                 raise
             tried[alpha] = evaluate(trial)
@@ -259,8 +245,5 @@ def tune_nominal(game: Game, options: NewtonOptions = NewtonOptions(), start=Non
         k = k + ls.alpha * d
         if ls.alpha == alpha_max and alpha_max < 1.0:  # a gain reached its bound: land on it
             k = np.clip(k, lo, hi)
-        # Trust radius as in solve_saddle: grow after a full step that the radius capped,
-        # shrink to the step actually taken after a shortened one.
-        radius = min(2.0, 2.0 * radius) if (active and ls.alpha == alpha_max) else \
-            max(1e-3, min(radius, 2.0 * step) if ls.alpha < alpha_max else radius)
+        radius = next_radius(radius, active, ls.alpha, alpha_max, step)
     raise AssertionError("unreachable")

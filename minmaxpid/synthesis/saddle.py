@@ -33,7 +33,7 @@ from ..discretize.stability import UnstableStepError, check_step
 from . import riccati
 from .game import Game, game_gradient
 from .linesearch import StepRejected, wolfe_search
-from .trust_region import LM_FLOOR, alpha_to_bounds, bounded, bounded_step
+from .trust_region import LM_FLOOR, alpha_to_bounds, bounded, bounded_step, next_radius
 
 
 ROUNDOFF = 1e-13            # relative size of a Newton decrement float64 cannot resolve
@@ -173,6 +173,24 @@ def _concavity_failure(c: dict, tau: float) -> str | None:
     return None
 
 
+class UnstableTrial(StepRejected):
+    """A trial gain set refused because the loop would be unstable."""
+
+
+def check_admissible(scheme, k, x_bar0, t_f: float) -> None:
+    """Raise StepRejected unless every gain is positive, and UnstableTrial unless the loop is
+    stable under the scheme at the initial state x̄0 and at the set-point."""
+    k = np.asarray(k)
+    if not np.all(k > 0):
+        j = int(np.argmin(k))
+        raise StepRejected(f"gain k[{j}] would be {float(k[j]):.4g} ≤ 0")
+    x_bar0 = np.asarray(x_bar0)
+    try:
+        check_step(scheme, k, {"initial state": x_bar0, "set-point": np.zeros_like(x_bar0)}, t_f)
+    except UnstableStepError as exc:
+        raise UnstableTrial(f"unstable loop: {exc}") from None
+
+
 class _Point(NamedTuple):
     k: jax.Array
     delta: jax.Array
@@ -239,15 +257,7 @@ class _Game:
                       LINE_SEARCH)
 
     def admissible(self, k) -> None:
-        """Raise StepRejected unless every gain is positive and the discrete loop stable."""
-        if not bool(jnp.all(k > 0)):
-            j = int(jnp.argmin(k))
-            raise StepRejected(f"gain k[{j}] would be {float(k[j]):.4g} ≤ 0")
-        try:
-            check_step(self.scheme, np.asarray(k), {"initial state": np.asarray(self.x_bar0),
-                                                    "set-point": np.zeros(self.n_x)}, self.t_f)
-        except UnstableStepError as exc:
-            raise StepRejected(f"unstable loop: {exc}") from None
+        check_admissible(self.scheme, k, self.x_bar0, self.t_f)
 
 
 def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = NewtonOptions(),
@@ -359,6 +369,5 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
         step = float(np.max(np.abs(np.asarray(d_k) / np.asarray(base.k)))) * ls.alpha
         if ls.alpha == alpha_max and alpha_max < 1.0:  # a gain reached its bound: land on it
             pt = pt._replace(k=jnp.clip(pt.k, lo, hi))
-        radius = min(2.0, 2.0 * radius) if (active and ls.alpha == alpha_max) else \
-            max(1e-3, min(radius, 2.0 * step) if ls.alpha < alpha_max else radius)
+        radius = next_radius(radius, active, ls.alpha, alpha_max, step)
     raise AssertionError("unreachable")

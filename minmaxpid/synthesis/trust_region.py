@@ -92,3 +92,11 @@ def trust_region_step(H_k, g_k, k, radius: float):
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if np.abs(step(mid)).max() <= radius else (mid, hi)
     return D * step(hi), hi, True
+
+
+def next_radius(radius: float, active: bool, alpha: float, alpha_max: float, step: float) -> float:
+    """The trust radius after a line search: doubled (to 2 at most) after a full step the radius
+    capped, shrunk to twice the relative step taken after a shortened one (not below 10⁻³)."""
+    if active and alpha == alpha_max:
+        return min(2.0, 2.0 * radius)
+    return max(1e-3, min(radius, 2.0 * step) if alpha < alpha_max else radius)

@@ -63,6 +63,13 @@ class Margin:
         return dataclasses.asdict(self)
 
 
+def not_bounded(status: str, reason: str, delta2: float = 0.0) -> Margin:
+    """The margin of a run that did not finish: "unbounded" (cause unbounded) or "failed"."""
+    verdict = "unbounded" if status == "unbounded" else "failed"
+    return Margin(None, None, delta2, None, None, None, verdict, reason,
+                  "unbounded" if verdict == "unbounded" else "")
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Certificate:
     """μ*, J* and what they cover.
@@ -117,12 +124,10 @@ class Certificate:
         must use the game's Q, R; ``delta``: its offset from the game's x̄0, default 0)."""
         d2 = self.delta2(delta)
         if response.status != "ok":
-            verdict = "unbounded" if response.status == "unbounded" else "failed"
             why = (f"the response left the simulator's bound at t = {response.t_end:.4g} s: "
                    "the fault destabilised the loop, far outside the region the saddle point "
-                   "speaks for" if verdict == "unbounded" else response.reason)
-            return Margin(None, None, d2, None, None, None, verdict, why,
-                          "unbounded" if verdict == "unbounded" else "")
+                   "speaks for" if response.status == "unbounded" else response.reason)
+            return not_bounded(response.status, why, d2)
         z2 = float(response.energy["z"])
         phi2 = float(np.sum(response.energy["phi"]))
         return self.check_energies(z2, phi2, d2, peaks=np.abs(response.phi).max(axis=0))

@@ -30,7 +30,7 @@ from .._jax import jnp
 from ..evaluation.evaluate import Evaluation, EvaluationOptions, GainSet, evaluate
 from ..evaluation.scenarios import ScenarioSet
 from ..objective import objective
-from .certificate import Certificate, Margin
+from .certificate import Certificate, Margin, not_bounded
 from ..discretize.stability import loop_eigenvalues
 from ..evaluation.faults import Scenario
 from ..evaluation.simulator import simulate_scenarios
@@ -123,10 +123,7 @@ class Validation:
 def _metrics_margin(cert: Certificate, m: dict) -> Margin:
     """A margin from a metrics dict (Monte Carlo draws keep metrics, not responses)."""
     if not m["bounded"]:
-        verdict = "unbounded" if m["status"] == "unbounded" else "failed"
-        return Margin(None, None, 0.0, None, None, None, verdict, m["reason"] or
-                      "the fault destabilised the loop", "unbounded" if verdict == "unbounded"
-                      else "")
+        return not_bounded(m["status"], m["reason"] or "the fault destabilised the loop")
     return cert.check_energies(m["z2"], m["phi_l2"] ** 2, 0.0, peaks=m["phi_peak_channel"])
 
 
