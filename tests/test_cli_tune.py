@@ -158,10 +158,18 @@ def test_validation_after_tune(tuned):
         assert needle in text, needle
 
 
+def one_scenario(tmp_path) -> list[str]:
+    """--scenarios with a single bias: these tests are about the files, not the scenarios."""
+    path = tmp_path / "one.toml"
+    path.write_text('[[scenario]]\nname = "bias p1"\n[[scenario.fault]]\nkind = "bias"\n'
+                    'channel = "p1"\nstart = 0.1\nvalue = 0.02\n')
+    return ["--scenarios", str(path), "--samples", "0", "--no-nominal"]
+
+
 def test_validate_command_on_a_saved_result(tuned, tmp_path):
     out = tmp_path / "val"
     rc, stdout, err = run_main(["validate", tuned.out / "result.json", "--out", out,
-                                "--samples", "0", "--no-nominal"])
+                                *one_scenario(tmp_path)])
     assert rc in (0, 1), err
     v = json.loads((out / "validation.json").read_text())
     first = json.loads((tuned.out / "validation" / "validation.json").read_text())
@@ -338,7 +346,7 @@ def test_validate_without_a_saddle_point_evaluates_the_baselines(tuned, tmp_path
              mu=None, gamma=None, saddle=None)
     run_main(["tune", tuned.config, "--out", tmp_path / "none", *QUICK])
     rc, stdout, err = run_main(["validate", tmp_path / "none" / "result.json", "--out",
-                                tmp_path / "val", "--samples", "0", "--no-nominal"])
+                                tmp_path / "val", *one_scenario(tmp_path)])
     assert rc == 1, err  # nothing was certified
     v = json.loads((tmp_path / "val" / "validation.json").read_text())
     assert v["status"] == "no certificate" and v["certificate"] is None and v["replay"] is None
