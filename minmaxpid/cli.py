@@ -14,7 +14,7 @@ J(k0, φ = 0; μ) of eq. (55) (μ multiplies ‖φ‖², so it plays no role at 
 summary.json, trajectory.csv and three figures into DIR (see :mod:`minmaxpid.report.outputs`).
 
 ``tune`` runs the min–max synthesis (:func:`minmaxpid.synthesis.synthesize`) with the preset's
-weights (FORMULATION §10), printing one line per μ trial and per Newton iteration on stderr, and
+weights (docs/formulation.md §10), printing one line per μ trial and per Newton iteration on stderr, and
 writes result.json, report.md, the φ = 0 and worst-case trajectories and Figures 4–7 into DIR
 (see :mod:`minmaxpid.report.synthesis`), then validates the tuned gains into DIR/validation/
 (:mod:`minmaxpid.cli_validate`; both commands live in :mod:`minmaxpid.cli_tune`). ``paper``

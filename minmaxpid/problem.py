@@ -36,7 +36,7 @@ def _vector(name: str, value, n: int) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Horizon:
-    """t_f (s) and the number of steps N ≥ 4; τ = t_f/N (FORMULATION §3)."""
+    """t_f (s) and the number of steps N ≥ 4; τ = t_f/N (docs/formulation.md §3)."""
 
     t_f: float = 2.0
     N: int = 2000

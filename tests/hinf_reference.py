@@ -1,7 +1,7 @@
 """An independent H∞ reference for one PID joint: NumPy/SciPy only, no JAX, no minmaxpid numerics.
 
 Used as the oracle of ``tests/test_hinf_linear.py``: for constant inertia and fixed gains the
-smallest μ at which the discrete finite-horizon game over φ is concave (FORMULATION §6) is the
+smallest μ at which the discrete finite-horizon game over φ is concave (docs/formulation.md §6) is the
 squared finite-horizon L2 gain from φ to z = (Q^½ q̂, R^½ u), and tends to ‖G‖²_∞ of the
 continuous closed loop as t_f grows and τ shrinks.
 
@@ -27,7 +27,7 @@ def pid_joint_ss(m: float, K_P: float, K_D: float, K_I: float, Q: float = 1.0, R
                  F_p: float = 1.0, F_v: float = 1.0):
     """Continuous state space (A, B, C, D) of one PID joint with sensor faults.
 
-    Model (FORMULATION §2, §4; constant inertia m, no Coriolis, gravity compensated):
+    Model (docs/formulation.md §2, §4; constant inertia m, no Coriolis, gravity compensated):
     measured q̄ = q + F_p φ_p, q̄̇ = q̇ + F_v φ_v, the PID law with the measured signals
 
         u = −K_P (q̂ + F_p φ_p) − K_D (q̇ + F_v φ_v) − K_I v,

@@ -234,7 +234,7 @@ def test_result_json_contents(tuned):
     assert (p["N"], p["t_f"], p["robot"]["model"]) == (400, 0.4, "cylindrical_3dof")
     assert p["tau"] == pytest.approx(1e-3)
     np.testing.assert_array_equal(p["Q"], np.eye(3))
-    np.testing.assert_array_equal(p["R"], 1e-4 * np.eye(3))  # FORMULATION §10, ū = 1
+    np.testing.assert_array_equal(p["R"], 1e-4 * np.eye(3))  # docs/formulation.md §10, ū = 1
     np.testing.assert_array_equal(p["P0"], np.eye(9))
     assert p["solver"]["bisection_tol"] == 0.05
     assert r["timing"]["total_s"] >= r["timing"]["synthesis_s"] > 0
@@ -388,7 +388,7 @@ def test_paper_command(tuned, tmp_path, monkeypatch):
     assert [row["label"] for row in rows] == ["paper (99)", "ours, paper preset",
                                               "ours, robust preset", "initial (98)"]
     assert rows[0]["mu"] == 532.3096 and rows[0]["gains"]["K_D"] == [50.3292, 4.0766, 42.3659]
-    assert rows[0]["least_damped_pole"]["im"] == pytest.approx(5.4, abs=0.05)  # FORMULATION §8
+    assert rows[0]["least_damped_pole"]["im"] == pytest.approx(5.4, abs=0.05)  # docs/formulation.md §8
     assert all(row["threshold"]["robust"]["value"] > 0 for row in rows)
 
 

@@ -55,7 +55,7 @@ def test_loop_matches_the_equations(F_p, F_v):
 
 def test_constant_position_bias_is_followed_by_the_integral_action():
     """With integral action a constant bias b on the position reading drives q̂ → −F_p b
-    (FORMULATION §10: the floor of the L2-gain with Q = I)."""
+    (docs/formulation.md §10: the floor of the L2-gain with Q = I)."""
     gains = Gains([120.0, 100.0, 50.0], [30.0, 60.0, 20.0], [200.0, 150.0, 100.0])
     problem = Problem(ROBOT, Task([0.0, 0.0, 0.0], QD), gains, horizon=Horizon(20.0, 20000))
     problem.check_stability()

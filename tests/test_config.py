@@ -54,10 +54,10 @@ def test_paper_toml_is_the_papers_experiment():
     np.testing.assert_array_equal(problem.gains.K_P, [120.0, 100.0, 50.0])
     np.testing.assert_array_equal(problem.gains.K_D, [110.0, 50.0, 30.0])
     np.testing.assert_array_equal(problem.gains.K_I, [50.0, 50.0, 20.0])
-    # FORMULATION §2: F_p = F_v = I (the paper gives none).
+    # docs/formulation.md §2: F_p = F_v = I (the paper gives none).
     np.testing.assert_array_equal(problem.faults.F_p, np.eye(3))
     np.testing.assert_array_equal(problem.faults.F_v, np.eye(3))
-    # Section 6.1 / FORMULATION §3: t_f = 2 s, N = 2000 (τ = 1 ms), AB4.
+    # Section 6.1 / docs/formulation.md §3: t_f = 2 s, N = 2000 (τ = 1 ms), AB4.
     assert (problem.horizon.t_f, problem.horizon.N, problem.scheme_name) == (2.0, 2000, "ab4")
     assert problem.horizon.tau == pytest.approx(1e-3, rel=1e-15)
     # Objective (47): Q = R = I.

@@ -62,7 +62,7 @@ def test_ab4_startup_is_rk4_and_fills_history():
     s = rollout(AB4(loop, tau), jnp.asarray(problem.x0), k, phi)
     x_rk4 = rollout(RK4(loop, tau), jnp.asarray(problem.x0), k, phi)
     nx = loop.n_x
-    # Stages 0–2 are RK4 steps (FORMULATION §3).
+    # Stages 0–2 are RK4 steps (docs/formulation.md §3).
     np.testing.assert_allclose(s[:4, :nx], x_rk4[:4], rtol=0, atol=1e-15)
     # At i = 3 the history is [f_2; f_1; f_0] with f_i = f(x_i, k, φ_i) (eq. 54).
     f = [loop.rhs(s[i, :nx], k, phi[i]) for i in range(3)]

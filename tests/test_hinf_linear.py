@@ -2,7 +2,7 @@
 
 For one joint with constant inertia, no gravity and fixed gains, the closed loop is linear, and
 the smallest μ at which the fault player's problem is concave (``concavity_threshold``,
-FORMULATION §6) is the squared finite-horizon L2 gain of the discrete (AB4, τ = t_f/N) loop from
+docs/formulation.md §6) is the squared finite-horizon L2 gain of the discrete (AB4, τ = t_f/N) loop from
 φ = (φ_p, φ_v) to z = (Q^½ q̂, R^½ u). Padding a worst-case φ with zeros shows that this gain
 cannot decrease with the horizon; as t_f → ∞ (τ small) it tends to ‖G‖²_∞ of the continuous loop
 G(s) = C (sI − A)⁻¹ B + D, computed by the independent SciPy oracle ``hinf_reference``.

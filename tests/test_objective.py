@@ -1,4 +1,4 @@
-"""The objective J(k, φ; μ) of eqs. (55)–(56) (FORMULATION §4) and its autodiff gradient."""
+"""The objective J(k, φ; μ) of eqs. (55)–(56) (docs/formulation.md §4) and its autodiff gradient."""
 
 import numpy as np
 import pytest

@@ -22,7 +22,7 @@ def constants(robot, region=None) -> ModelConstants:
 
 
 def cylindrical_closed_forms(r: CylindricalRobot) -> dict:
-    """The paper's Appendix C: (A27) a1, (A30) a2 (the upper bound; FORMULATION §1), (A31) c2,
+    """The paper's Appendix C: (A27) a1, (A30) a2 (the upper bound; docs/formulation.md §1), (A31) c2,
     d2, (A39) c1, d1; k_g1 = k_g2 = 0 (text after A39)."""
     p = r.I1 + r.L2 * r.L3 * r.m3 + r.L2**2 * r.m3 + (r.LA**2 * r.m2 + r.L3**2 * r.m3) / 3.0  # (A26)
     return dict(a1=min(r.I1 + r.L3**2 * r.m3 / 12.0 + r.LA**2 * r.m2 / 3.0, r.m3),
@@ -33,7 +33,7 @@ def cylindrical_closed_forms(r: CylindricalRobot) -> dict:
 
 def test_cylindrical_reproduces_table3():
     # Table 3 of the paper (4 digits) except a2: the paper prints 0.6633 = p (A26), but (A30) asks
-    # for an upper bound, max(p, m2 + m3, m3) = 3.5 (FORMULATION §1).
+    # for an upper bound, max(p, m2 + m3, m3) = 3.5 (docs/formulation.md §1).
     c = constants(cylindrical())
     table3 = dict(a1=0.2408, c2=1.3, d2=1.0, c1=0.9192, d1=1.4142)
     for name, value in table3.items():

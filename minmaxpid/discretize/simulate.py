@@ -1,6 +1,6 @@
 """Roll a discretisation out over the horizon: ŝ_0 … ŝ_N, and the discrete trajectory.
 
-φ is piecewise constant: φ_i acts on [t_i, t_{i+1}), i = 0 … N−1, t_i = iτ (FORMULATION §3).
+φ is piecewise constant: φ_i acts on [t_i, t_{i+1}), i = 0 … N−1, t_i = iτ (docs/formulation.md §3).
 Every scheme offers ``initial``, ``startup_step`` (stages < ``n_startup``), ``step`` and
 ``state`` (see :mod:`.ab4`, :mod:`.rk4`); ``rollout`` is the one loop over stages.
 """

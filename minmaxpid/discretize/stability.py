@@ -3,7 +3,7 @@
 For the test equation ẏ = λy (z = τλ):
 - AB4 (eq. 54): y_{i+1} = y_i + z/24 (55 y_i − 59 y_{i−1} + 37 y_{i−2} − 9 y_{i−3}), stable when
   every root ζ of ζ⁴ − (1 + 55z/24) ζ³ + 59z/24 ζ² − 37z/24 ζ + 9z/24 has |ζ| < 1
-  (HNW I, §III.3; on the real axis this is −0.3 < z < 0, FORMULATION §3).
+  (HNW I, §III.3; on the real axis this is −0.3 < z < 0, docs/formulation.md §3).
 - RK4: |1 + z + z²/2 + z³/6 + z⁴/24| ≤ 1 (real-axis limit z > −2.785).
 
 ``check_step`` linearises the closed loop at the initial state and at the set-point (φ = 0,

@@ -218,7 +218,7 @@ class Samples(Fault):
     """A signal given as samples (t_i, φ_i), e.g. a worst-case fault replayed from a CSV file.
 
     ``interpolation = "hold"`` (default) holds φ_i on [t_i, t_{i+1}), the discrete model's
-    convention (FORMULATION §3); ``"linear"`` interpolates linearly. Before t_0 the signal is
+    convention (docs/formulation.md §3); ``"linear"`` interpolates linearly. Before t_0 the signal is
     zero; after the last sample it holds the last value. ``start``/``end`` window it further.
     """
 

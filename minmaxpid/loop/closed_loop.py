@@ -8,7 +8,7 @@ k = [K_P; K_D; K_I] (diagonals, [3n]) and faults φ = [φ_p; φ_v] ([s_p + s_v])
     M(q) q̈ + C(q, q̇) q̇ = u                                            (15)
     v̇   = q̂ + F_p φ_p                                                 (16)
 
-The D term uses the *measured* velocity (FORMULATION §2). Gravity is compensated with the true
+The D term uses the *measured* velocity (docs/formulation.md §2). Gravity is compensated with the true
 q, as (13)–(15) do: g cancels exactly and only M and C enter the loop. The calling convention is
 ``loop(x, k, phi) -> (ẋ, u)``, a pure function of JAX arrays (jit, vmap, autodiff, hyper-dual).
 """

@@ -4,7 +4,7 @@
 
 φ = [φ_p; φ_v] stacks the fault channels: s_p position channels and s_v velocity channels,
 so F_p is [n, s_p] and F_v is [n, s_v]. The paper never states F_p, F_v; the default is the
-identity (n position and n velocity channels, as its Figure 7 shows; FORMULATION §2).
+identity (n position and n velocity channels, as its Figure 7 shows; docs/formulation.md §2).
 φ_p is in the unit of the faulty position reading (rad or m), φ_v in rad/s or m/s.
 """
 

@@ -1,6 +1,6 @@
 """Decentralised PID gains: the 3n positive diagonals k = [diag K_P; diag K_D; diag K_I].
 
-FORMULATION §2: the paper's vec(·) in (44) would suggest 27 entries for 3 DOF; the gains are
+docs/formulation.md §2: the paper's vec(·) in (44) would suggest 27 entries for 3 DOF; the gains are
 diagonal, so k has 3n numbers. Units per joint j: K_P in N·m/rad or N/m, K_D in N·m·s/rad or
 N·s/m, K_I in N·m/(rad·s) or N/(m·s).
 """

@@ -3,7 +3,7 @@
     comparison(problem, syntheses)            -> list of rows (dicts, JSON-ready)
     paper_markdown(rows, records, total_s)    -> DIR/report.md
 
-Rows: the paper's reported gains (99) with its μ = 532.3096 (FORMULATION §8), our ``paper`` and
+Rows: the paper's reported gains (99) with its μ = 532.3096 (docs/formulation.md §8), our ``paper`` and
 ``robust`` preset results, and the initial gains (98) of the problem file. For each: the μ
 reported (the paper's, or our certified μ_u), the concavity threshold of those gains with each
 preset's weights (:func:`minmaxpid.synthesis.concavity_threshold`: the squared finite-horizon L2
@@ -28,7 +28,7 @@ if TYPE_CHECKING:
 
 __all__ = ["PAPER_GAINS", "PAPER_MU", "comparison", "paper_markdown"]
 
-# Milić, Kasać & Lukas (2023), eq. (99) and the μ reported with it (FORMULATION §8).
+# Milić, Kasać & Lukas (2023), eq. (99) and the μ reported with it (docs/formulation.md §8).
 PAPER_GAINS = {"K_P": [126.6367, 103.1782, 10.9068], "K_D": [50.3292, 4.0766, 42.3659],
                "K_I": [45.9922, 79.7230, 33.0817]}
 PAPER_MU = 532.3096
@@ -138,7 +138,8 @@ def _why(rows: list[dict], records: Mapping[str, Mapping[str, Any]]) -> list[str
     th99 = p99.get("threshold", {}).get("paper", {}).get("value")
     lines = ["## Why the rows differ", "",
              f"- **(99) is not a saddle point of this problem.** With F_p = F_v = I the gains (99) "
-             "are not a stationary point of J (FORMULATION §8), and the loop they give is lightly "
+             "are not a stationary point of J (minmaxpid's docs/formulation.md §8), and the loop "
+             "they give is lightly "
              f"damped: least damped pole {_pole(p99.get('least_damped_pole'), ' 1/s')}, slowest "
              f"{_pole(p99.get('slowest_pole'), ' 1/s')}, ‖q̂(t_f)‖ = "
              f"{fmt(p99.get('final_error_norm'), '.3g')}, unlike the 0.8 s transient of the "
@@ -146,13 +147,15 @@ def _why(rows: list[dict], records: Mapping[str, Mapping[str, Any]]) -> list[str
              f"{fmt(th99)}, against the μ = {PAPER_MU} the paper reports for them. We do not tune "
              "anything towards the paper's numbers.",
              "- **The literal problem (`paper` preset: Q = R = I, fixed initial state) is "
-             "degenerate** (FORMULATION §9): the concavity threshold falls like s² for gains "
+             "degenerate** (minmaxpid's docs/formulation.md §9): the concavity threshold falls "
+             "like s² for gains "
              "s·K0, so the smallest feasible μ over all gains is approached at k → 0, and at a "
              "fixed μ the minimiser prefers lazy gains, because ‖u‖² in N·m costs far more than "
              "‖q̂‖² in rad and m. Our `paper` row is what the solver certifies for that problem: "
              f"{records['paper']['status']} ({STATUS_WORDS.get(records['paper']['status'], '')})"
              if "paper" in records else "",
-             "- **The `robust` preset solves a different game** (FORMULATION §10): the maximiser "
+             "- **The `robust` preset solves a different game** (minmaxpid's docs/formulation.md "
+             "§10): the maximiser "
              "also picks an offset δ of the whole initial state (P0 = I) and control is cheap "
              "(R = 10⁻⁴ I), so the gains must regulate initial errors to keep the gain low. Its "
              "μ is an L2 gain from (φ, δ) to (q̂, R^½u), not comparable with the paper's 532.3096; "

@@ -16,7 +16,7 @@ Files (:data:`TUNE_FILES`; those of the tuned gains only when the synthesis foun
     positions.png, errors.png, torques.png, faults.png   the paper's Figures 4, 5, 6, 7
 
 The worst case is the saddle point's: the response to the faults φ* from x0 + δ* (δ* = 0 in the
-``paper`` preset). J is the game value J(k*, φ*, δ*; μ_u) of the synthesis (FORMULATION §10).
+``paper`` preset). J is the game value J(k*, φ*, δ*; μ_u) of the synthesis (docs/formulation.md §10).
 """
 
 from __future__ import annotations

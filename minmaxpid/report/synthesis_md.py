@@ -89,7 +89,8 @@ def _solved(r: Mapping[str, Any]) -> list[str]:
     return [
         "## What was solved", "",
         f"min over the gains k, max over {players} of {game}; μ* is the smallest μ for which "
-        "the maximiser's problem is strictly concave at the saddle point (FORMULATION §6, §10).",
+        "the maximiser's problem is strictly concave at the saddle point (minmaxpid's "
+        "docs/formulation.md §6, §10).",
         "",
         md_table(["item", "value"], [
             ["preset", f"`{r['preset']}`"],

@@ -33,7 +33,7 @@ refined by the alternating (higher-order power) iteration.
 These are numerical extrema: the reported sup is the best value found (a lower estimate of the
 true sup, exact for the paper's cylindrical robot), not a certified bound. For the paper's robot
 they give Table 3's a1, c1, d1, c2, d2, k_g1 = k_g2 = 0 and, unlike the paper's printed 0.6633,
-the upper bound a2 = max(p, m2 + m3, m3) = 3.5 that (A30) asks for (FORMULATION §1). Its a1 is
+the upper bound a2 = max(p, m2 + m3, m3) = 3.5 that (A30) asks for (docs/formulation.md §1). Its a1 is
 the minimum of M11 at q3 = −(L3 + 2 L2)/2 = −0.65 m, inside the default region; a region that
 excludes that point gives a larger (and still valid) a1. For an all-revolute arm the paper's
 Remark 1 takes c2 = d2 = 0 with a2 = max_q λ_max(M(q)); the split above (a2 at q = 0, growth in

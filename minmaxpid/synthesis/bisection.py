@@ -1,4 +1,4 @@
-"""Bisection on the L2-gain weight μ (Section 5.1 with FORMULATION §6, §10): the top-level verb.
+"""Bisection on the L2-gain weight μ (Section 5.1 with docs/formulation.md §6, §10): the top-level verb.
 
     synthesize(problem, preset="robust", options=SynthesisOptions(), progress=None) -> Synthesis
 
@@ -145,7 +145,7 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
 
     Args:
         problem: a :class:`~minmaxpid.Problem` (robot, task, faults, horizon, initial gains).
-        preset: "robust" (default) or "paper" (FORMULATION §10); ignored when ``game`` is given.
+        preset: "robust" (default) or "paper" (docs/formulation.md §10); ignored when ``game`` is given.
         options: tolerances (default: the problem's ``[solver]`` settings).
         progress: called with a dict at every Newton iteration and every μ trial.
         game: a custom :class:`Game` (own Q, R, P0).
@@ -195,7 +195,7 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         if res.status in FEASIBLE:
             break
         # Doubling μ helps a maximiser that lost concavity; a minimiser that stalls (gains run
-        # to the stability boundary or to k → 0, FORMULATION §9) does not care: stop after 3.
+        # to the stability boundary or to k → 0, docs/formulation.md §9) does not care: stop after 3.
         stuck = 0 if res.status == "lost concavity" else stuck + 1
         if stuck == 3:
             break

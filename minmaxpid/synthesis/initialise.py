@@ -7,7 +7,7 @@ saddle point minimises mostly the fault-free cost, and on the paper's robot that
 of "lazy" gains (a joint left without position feedback: cheap nominally, but a velocity fault
 then integrates into an error) whose own threshold bottoms out far above the best one; the
 continuation ends at that branch's fold (measured: μ ≈ 4.26 against μ ≈ 1.02 for the gains of
-FORMULATION §10). The quantity the bisection minimises is μ* = min_k μ_c(k), so we first descend
+docs/formulation.md §10). The quantity the bisection minimises is μ* = min_k μ_c(k), so we first descend
 μ_c itself from the initial gains, and start the bisection there. Decision recorded in
 docs/decisions.md.
 

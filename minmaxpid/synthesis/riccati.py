@@ -3,7 +3,7 @@
 Unknowns: the gains k [n_k], the initial-state offset δ [n_x] (when the game has one) and the
 faults φ_0 … φ_{N−1} [n_phi each]. The Newton direction d solves ∇²J d = −∇J with the *full*
 Hessian of J(k, δ, φ) — the costate-contracted second derivatives of the step map included
-(FORMULATION §5; the paper's (68)–(71) leave them out). Eliminating the states, it is the
+(docs/formulation.md §5; the paper's (68)–(71) leave them out). Eliminating the states, it is the
 stationary point of the equality-constrained quadratic model (Pantoja's stagewise Newton;
 Christianson, "Cheap Newton steps for optimal control problems")
 
@@ -19,7 +19,7 @@ function V_i(y) = ½yᵀP_i y + p_iᵀy runs backwards from V_N = 0; each stage 
     dφ_i = −Q_φφ⁻¹ (q_φ + Q_φy y_i),     needing Q_φφ(i) ≺ 0  (the fault player's concavity),
 
 and at stage 0 the (δ, k) system is solved: S = P_xx(0) − 2μP0 ≺ 0 (concavity in δ,
-FORMULATION §10), then the reduced Hessian in k, H_k = P_kk − P_kx S⁻¹ P_xk ≻ 0 (k minimises
+docs/formulation.md §10), then the reduced Hessian in k, H_k = P_kk − P_kx S⁻¹ P_xk ≻ 0 (k minimises
 J*(k) = max J). Cost O(N (n_s + n_k)³), memory O(N n_s n_w); no N-sized matrix is formed.
 """
 

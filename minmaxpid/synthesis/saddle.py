@@ -1,4 +1,4 @@
-"""Newton's method for the saddle point of the game at a fixed μ (eqs. 49–51, FORMULATION §5).
+"""Newton's method for the saddle point of the game at a fixed μ (eqs. 49–51, docs/formulation.md §5).
 
     solve_saddle(game, mu, start=None, options=NewtonOptions(), progress=None) -> Saddle
 
@@ -43,8 +43,9 @@ STALL = 6                   # iterations without progress in ‖∇J‖∞ or in
 @dataclasses.dataclass(frozen=True)
 class NewtonOptions:
     """tol: stop test (51), function-space ∞-norm.  max_iterations.  c1, c2: Wolfe constants.
-    gain_floor, gain_ceiling: bounds on each gain relative to its initial value (F§10's optional
-    gain bounds; the floor stands for "zero" where the best gain is none at all, e.g. K_I).
+    gain_floor, gain_ceiling: bounds on each gain relative to its initial value (the optional gain
+    bounds of docs/formulation.md §10; the floor stands for "zero" where the best gain is none at
+    all, e.g. K_I).
     """
 
     tol: float = 1e-4

@@ -4,9 +4,9 @@
 
 For fixed k (and a point (φ, δ) at which the game is expanded; 0 by default) it returns the
 smallest μ for which the maximiser's problem is strictly concave: every Riccati pivot
-Q_φφ(i) ≺ 0 and, with an initial-state player, V_xx(0) − 2μP0 ≺ 0 (FORMULATION §6, §10). For a
-linear loop this is exactly the squared L2 gain of the discrete finite-horizon system from
-(φ, δ) to z = (Q^½ q̂, R^½ u); as t_f grows and τ shrinks it tends to the squared H∞ norm of the
+Q_φφ(i) ≺ 0 and, with an initial-state player, V_xx(0) − 2μP0 ≺ 0 (docs/formulation.md
+§6, §10). For a linear loop this is exactly the squared L2 gain of the discrete finite-horizon
+system from (φ, δ) to z = (Q^½ q̂, R^½ u); as t_f grows and τ shrinks it tends to the squared H∞ norm of the
 continuous loop (the test in tests/test_hinf_linear.py). For the nonlinear robot it is local.
 
 Feasibility is monotone in μ (the value function's Hessian decreases with μ), so a bisection on

@@ -1,6 +1,6 @@
 """The L2-gain certificate of a saddle point, checked on independent responses (issue 6, item 1).
 
-A saddle point (k*, δ*, φ*) of the game at μ* with value J* (FORMULATION §10) says that, for
+A saddle point (k*, δ*, φ*) of the game at μ* with value J* (docs/formulation.md §10) says that, for
 every fault φ and initial-state offset δ in the region where it is a maximum,
 
     J(k*, φ, δ; μ*) ≤ J*   ⇔   ‖z‖²_L2 ≤ J* + μ* (‖φ‖²_L2 + δᵀ P0 δ),   z = (Q^½ q̂, R^½ u),
