@@ -30,10 +30,12 @@ minmaxpid/data/scenarios.toml, and under its Monte Carlo draw (--samples 0: none
 independent simulator; it writes evaluation.json, evaluation.md and figures into DIR
 (:mod:`minmaxpid.report.evaluation`).
 
-Exit codes: 0 success (for ``tune``/``paper``: every synthesis converged; for ``evaluate``: every
-run finished, unbounded runs included: they are results); 1 the synthesis ran but did not
-converge, or an evaluation run failed in the integrator (files written, their status says
-why); 2 invalid input (bad config, bad scenario or gains file,
+Exit codes: 0 success (for ``tune``: the synthesis converged; for ``paper``: the robust preset
+converged with every check passing, whatever the literal ``paper`` preset gives, its "no
+feasible mu" being the designed outcome of a degenerate problem; for ``evaluate``: every run
+finished, unbounded runs included: they are results); 1 the (robust) synthesis ran but did not
+converge or a check failed, or an evaluation run failed in the integrator (files written,
+their status says why); 2 invalid input (bad config, bad scenario or gains file,
 unstable step, bad arguments, unwritable output): one ``minmaxpid: error: ...`` line on stderr,
 no traceback, no output files. A bug keeps its traceback (also exit 1, from Python). Progress goes
 to stderr, the result to stdout. Output folders are written all-or-nothing.
@@ -270,7 +272,12 @@ def build_parser() -> argparse.ArgumentParser:
         "paper", help="reproduce the paper's experiment with both presets and compare",
         description="Run tune with both presets on the paper's experiment (examples/paper.toml) "
                     "into DIR/paper and DIR/robust, and write DIR/report.md comparing the "
-                    "paper's gains (99) with ours.")
+                    "paper's gains (99) with ours. Exit code 0 when the robust preset converged "
+                    "with every check passing, 1 when it did not (not converged or a check "
+                    "failed), 2 for bad input. The paper preset (Q = R = I, the paper's "
+                    "Problem 1 taken literally) is degenerate: its best gains are 'do nothing', "
+                    "so it is expected to end with 'no feasible mu'; it is reported for "
+                    "comparison and does not set the exit code.")
     paper.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
     _horizon_flags(paper, t_f=False)
     _validate_flags(paper)

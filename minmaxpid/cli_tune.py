@@ -129,6 +129,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     write_tree(out_dir, lambda tmp: _build_run(tmp, result, trajectories, record, validated),
                stale=_stale())
     print(_tune_paragraph(record, out_dir))
+    if preset == "paper" and result.saddle is None:
+        print(PAPER_NO_MU.format(status=result.status, tail=" (use the robust preset to tune)"))
     return 0 if result.status == "converged" else 1
 
 
@@ -173,4 +175,29 @@ def cmd_paper(args: argparse.Namespace) -> int:
     for preset in runs:
         print(_tune_paragraph(runs[preset][2], out_dir / preset))
     print(f"Comparison with the paper's gains (99): {out_dir / 'report.md'}")
-    return 0 if all(r[0].status == "converged" for r in runs.values()) else 1
+    if runs["paper"][0].saddle is None:
+        print(PAPER_NO_MU.format(status=runs["paper"][0].status,
+                                 tail="; it is reported for comparison and does not set the exit "
+                                      "code, the robust preset does"))
+    return paper_exit_code({p: r[2] for p, r in runs.items()})
+
+
+#: Printed when the literal ``paper`` preset ends without a saddle point (its designed outcome).
+PAPER_NO_MU = ("paper preset: {status} — expected: the paper's Problem 1 taken literally (Q = R "
+               "= I, no initial offset) is degenerate, its best gains are \"do nothing\" (‖u‖² "
+               "in N·m costs far more than ‖q̂‖² in rad and m, so at a fixed μ the gains run "
+               "towards k → 0) and no μ trial reaches a saddle point{tail}.")
+
+
+def robust_passed(record: dict) -> bool:
+    """A synthesis record (result.json) that converged with no failing check."""
+    verdicts = record.get("checks_pass") or {}
+    return record["status"] == "converged" and all(v is not False for v in verdicts.values())
+
+
+def paper_exit_code(records: dict) -> int:
+    """``minmaxpid paper``'s exit code from the two result records {preset: record}: 0 when the
+    robust preset converged with every check passing, 1 otherwise. The literal ``paper`` preset
+    is run as designed whatever its status (its "no feasible mu" is the expected outcome of a
+    degenerate problem), so it does not decide the exit code; bad input (2) never gets here."""
+    return 0 if robust_passed(records["robust"]) else 1

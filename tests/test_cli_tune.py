@@ -107,6 +107,38 @@ def stand_in(monkeypatch, synthesis, **changes):
     monkeypatch.setattr(synthesis_module, "synthesize", fake)
 
 
+def stand_in_presets(monkeypatch, synthesis, changes: dict):
+    """Like :func:`stand_in`, with the changes of each preset: {preset: {field: value}}."""
+    def fake(problem, preset="robust", options=None, progress=None, **kwargs):
+        return dataclasses.replace(synthesis, preset=preset, **changes[preset])
+
+    monkeypatch.setattr(synthesis_module, "synthesize", fake)
+
+
+def passing(saddle, **checks):
+    """The saddle point with checks that pass check_verdicts (then ``checks`` over them)."""
+    good = {"grad_inf": 0.0, "min_pivot": 1.0, "stage0_max_eig": -1.0,
+            "min_eig_reduced_hessian": 1.0, "max_abs_eig_reduced_hessian": 1.0}
+    return dataclasses.replace(saddle, status="converged",
+                               checks={**saddle.checks, **good, **checks})
+
+
+def no_comparison(monkeypatch):
+    """The paper command without its comparison table and figures (test_paper_command and the
+    real run check those; here they would cost ~30 s of matplotlib and threshold solves)."""
+    import minmaxpid.report.paper as paper_report
+    import minmaxpid.report.synthesis as report
+
+    row = {"label": "paper (99)", "source": "stand-in", "mu": None, "status": None, "gains": None}
+    monkeypatch.setattr(paper_report, "comparison", lambda problem, syntheses: [row])
+    for name in ("plot_positions", "plot_errors", "plot_torques", "plot_faults"):
+        monkeypatch.setattr(report, name, lambda traj, path, **kw: Path(path).write_bytes(b""))
+
+
+NO_MU = {"status": "no feasible mu", "reason": "stalled at every trial", "mu": None,
+         "gamma": None, "saddle": None}
+
+
 # ----------------------------------------------------------------------------- the real run
 def test_exit_code_and_status(tuned):
     assert tuned.result["status"] == tuned.synthesis.status
@@ -374,7 +406,9 @@ def test_paper_command(tuned, tmp_path, monkeypatch):
     monkeypatch.setattr(cli, "paper_config", lambda: short_config(tmp_path / "p.toml", True))
     out = tmp_path / "cmp"
     rc, stdout, _ = run_main(["paper", "--out", out, "--no-validate"])
-    assert rc == (0 if tuned.synthesis.status == "converged" else 1)
+    r = json.loads((out / "robust" / "result.json").read_text())
+    robust_ok = r["status"] == "converged" and False not in r["checks_pass"].values()
+    assert rc == (0 if robust_ok else 1)
     for preset in ("robust", "paper"):
         r = json.loads((out / preset / "result.json").read_text())
         assert r["preset"] == preset and (out / preset / "faults.png").is_file()
@@ -390,6 +424,51 @@ def test_paper_command(tuned, tmp_path, monkeypatch):
     assert rows[0]["mu"] == 532.3096 and rows[0]["gains"]["K_D"] == [50.3292, 4.0766, 42.3659]
     assert rows[0]["least_damped_pole"]["im"] == pytest.approx(5.4, abs=0.05)  # docs/formulation.md §8
     assert all(row["threshold"]["robust"]["value"] > 0 for row in rows)
+
+
+def test_paper_exits_0_when_only_the_literal_preset_has_no_feasible_mu(tuned, tmp_path,
+                                                                       monkeypatch):
+    """The paper preset's 'no feasible mu' is its designed outcome: exit 0, one line saying why."""
+    stand_in_presets(monkeypatch, tuned.synthesis, {
+        "robust": {"status": "converged", "saddle": passing(tuned.synthesis.saddle)},
+        "paper": NO_MU})
+    monkeypatch.setattr(cli, "paper_config", lambda: short_config(tmp_path / "p.toml", True))
+    no_comparison(monkeypatch)
+    rc, stdout, err = run_main(["paper", "--out", tmp_path / "cmp", "--no-validate"])
+    assert rc == 0, err
+    assert json.loads((tmp_path / "cmp" / "paper" / "result.json").read_text())["status"] == \
+        "no feasible mu"
+    lines = [l for l in stdout.splitlines() if l.startswith("paper preset: no feasible mu")]
+    assert len(lines) == 1 and "expected" in lines[0] and "degenerate" in lines[0]
+    assert "does not set the exit code" in lines[0]
+
+
+@pytest.mark.parametrize("robust", [
+    {"status": "bracket not closed"},                     # not converged
+    {"status": "converged", "grad_inf": 1.0},             # converged, but a check fails
+], ids=["not-converged", "check-fails"])
+def test_paper_exits_1_when_the_robust_preset_fails(tuned, tmp_path, monkeypatch, robust):
+    robust = dict(robust)
+    saddle = passing(tuned.synthesis.saddle, **({"grad_inf": robust.pop("grad_inf")}
+                                                 if "grad_inf" in robust else {}))
+    stand_in_presets(monkeypatch, tuned.synthesis, {
+        "robust": {**robust, "saddle": saddle},
+        "paper": {"status": "converged", "saddle": passing(tuned.synthesis.saddle)}})
+    monkeypatch.setattr(cli, "paper_config", lambda: short_config(tmp_path / "p.toml", True))
+    no_comparison(monkeypatch)
+    rc, stdout, err = run_main(["paper", "--out", tmp_path / "cmp", "--no-validate"])
+    assert rc == 1, err
+    r = json.loads((tmp_path / "cmp" / "robust" / "result.json").read_text())
+    assert r["status"] == robust["status"]
+    assert (r["status"] != "converged") or r["checks_pass"]["grad_inf"] is False
+    assert "paper preset: no feasible mu" not in stdout  # the literal preset has a saddle here
+
+
+def test_paper_help_states_the_exit_rule():
+    rc, stdout, _ = run_main(["paper", "--help"])
+    text = " ".join(stdout.split())
+    assert rc == 0 and "Exit code 0 when the robust preset converged" in text
+    assert "expected to end with 'no feasible mu'" in text and "2 for bad input" in text
 
 
 def test_paper_config_ships_with_the_package():
