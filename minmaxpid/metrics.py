@@ -4,7 +4,8 @@ Definitions:
 - settling time of joint j: the first t_i after which |q̂_j| stays within ``band``·|q̂_j(0)|
   (2 % by default) up to t_N; None when not settled by t_N or when q̂_j(0) = 0;
 - cost terms: the two parts of eq. (55) at φ = 0, τ Σ_{i<N} q̂_iᵀQq̂_i and τ Σ_{i<N} u_iᵀRu_i
-  (with quadrature="ab4", τ Σ_{i<N} w_i q̂_iᵀQq̂_i and τ Σ_{i<N} w_i u_iᵀRu_i, docs/quadrature.md).
+  (with quadrature="ab4", τ Σ_{i<N} w_i q̂_iᵀQq̂_i and τ Σ_{i<N} w_i u_iᵀRu_i, docs/quadrature.md;
+  with quadrature="rk4", each step's integral by the RK4 stages of the step, as the game has it).
 """
 
 from __future__ import annotations
@@ -33,9 +34,34 @@ def settling_times(t: np.ndarray, q_hat: np.ndarray, band: float = SETTLING_BAND
     return result
 
 
-def cost_terms(traj, weights, quadrature: str = "rectangle") -> dict[str, float]:
+def _rk4_terms(scheme, weights, x, k, phi):
+    """[N, 2]: per step, ∫ q̂ᵀQq̂ dt and ∫ uᵀRu dt by the step's RK4 stages (φ_i held)."""
+    from ._jax import jax, jnp
+
+    loop = scheme.loop
+    Q, R = jnp.asarray(weights.Q), jnp.asarray(weights.R)
+
+    def parts(xs, kk, ph):
+        q_hat, u = xs[:loop.n], loop.pid(xs, kk, ph)
+        return jnp.stack([q_hat @ (Q @ q_hat), u @ (R @ u)])
+
+    def one(xi, ph):
+        return scheme.step_and_cost(xi, jnp.asarray(k), ph, parts)[1]
+
+    return np.asarray(jax.vmap(one)(jnp.asarray(x), jnp.asarray(phi)))
+
+
+def cost_terms(traj, weights, quadrature: str = "rectangle", scheme=None) -> dict[str, float]:
     """The position and control parts of J (eq. 55: left-rectangle sum over i < N by default;
-    ``quadrature="ab4"``: the problem's 4th-order weights w_i, as the objective sums them)."""
+    ``quadrature="ab4"``: the problem's 4th-order weights w_i, as the objective sums them;
+    ``quadrature="rk4"``: the RK4 stages of each step, which needs the ``RK4`` ``scheme`` the
+    trajectory was simulated with and its gains ``traj.k``)."""
+    if quadrature == "rk4":
+        if scheme is None or traj.k is None:
+            raise ValueError("cost_terms with quadrature 'rk4' needs the RK4 scheme and a "
+                             "trajectory that records its gains")
+        terms = _rk4_terms(scheme, weights, traj.x[:-1], traj.k, traj.phi).sum(axis=0)
+        return {"position": float(terms[0]), "control": float(terms[1])}
     tau = float(traj.t[1] - traj.t[0])
     q_hat, u = traj.q_hat[:-1], traj.u[:-1]
     if quadrature == "rectangle":  # the paper's (55), unchanged

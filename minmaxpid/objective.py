@@ -1,11 +1,11 @@
-"""The objective of the game, eqs. (55)–(56) as FORMULATION §4 states it.
+"""The objective of the game, eqs. (55)–(56) as docs/formulation.md §4 states it.
 
     J(k, φ; μ) = τ Σ_{i=0}^{N−1} F_i,      F_i = q̂_iᵀ Q q̂_i + u_iᵀ R u_i − μ ‖φ_i‖²
     u_i = −K_P (q̂_i + F_p φ_{p,i}) − K_D (q̇_i + F_v φ_{v,i}) − K_I v_i      (PID part, eq. 13)
 
 x_i are the discrete states of the scheme (AB4 by default), so J is a function of the initial
 state, the gains and the N fault values. The left-rectangle sum is the paper's (55). The paper's
-weights are Q = R = I; Q and R are options (FORMULATION §4, §10). Units: J in
+weights are Q = R = I; Q and R are options (docs/formulation.md §4, §10). Units: J in
 (rad² or m²)·s + (N·m or N)²·s; μ makes μ‖φ‖² the same unit.
 
 The scheme's ``quadrature`` = "ab4" replaces the left sum of the state part S_i = q̂ᵀQq̂ + uᵀRu
@@ -15,6 +15,14 @@ by a 4th-order rule with fixed weights w_i (:func:`~.discretize.ab4.quadrature_w
 
 The fault term stays the left sum: it is the exact L2 norm of the held (piecewise-constant) φ,
 and a negative weight (w_{N−2} = −1/6) would make the maximiser's problem non-concave.
+
+With the RK4 scheme and ``quadrature`` = "rk4" each step's share of ∫S dt is integrated by the
+step's own RK4 stages, φ_i held (:func:`~.discretize.rk4.rk4_step_and_cost`):
+
+    J = Σ_{i<N} (c_i(x_i, k, φ_i) − τ μ ‖φ_i‖²),   c_i = τ/6 (S(X1) + 2S(X2) + 2S(X3) + S(X4))
+
+— for faults held per step, a 4th-order discretisation of ∫‖z‖² dt − μ‖φ‖²_L2 (the robust
+preset's consistent game, docs/decisions.md).
 """
 
 from __future__ import annotations
@@ -116,6 +124,13 @@ def stage_cost(loop, weights: Weights, x, k, phi, mu):
     return state_cost(loop, weights, x, k, phi) - mu * (phi @ phi)
 
 
+def rk4_stage_cost(scheme, weights: Weights, x, k, phi):
+    """c_i = ∫_{t_i}^{t_i+τ} S dt by the RK4 stages of the step from x [3n], φ [n_phi] held
+    (scalar, the factor τ included). Scheme: ``RK4`` (any quadrature field)."""
+    _, c = scheme.step_and_cost(x, k, phi, partial(state_cost, scheme.loop, weights))
+    return c
+
+
 @partial(jax.jit, static_argnums=1)
 def objective(scheme, weights: Weights, x0, k, phi, mu):
     """J(k, φ; μ) = τ Σ_{i<N} F_i, eq. (55), on the scheme's discrete trajectory.
@@ -134,6 +149,9 @@ def objective(scheme, weights: Weights, x0, k, phi, mu):
         F = jax.vmap(stage_cost, in_axes=(None, None, 0, None, 0, None))(
             scheme.loop, weights, x, k, phi, mu)
         return scheme.tau * jnp.sum(F)
+    if scheme.quadrature == "rk4":
+        c = jax.vmap(rk4_stage_cost, in_axes=(None, None, 0, None, 0))(scheme, weights, x, k, phi)
+        return jnp.sum(c) - scheme.tau * mu * jnp.sum(phi * phi)
     S = jax.vmap(state_cost, in_axes=(None, None, 0, None, 0))(scheme.loop, weights, x, k, phi)
     w = jnp.asarray(quadrature_weights(phi.shape[0], scheme.quadrature))
     return scheme.tau * jnp.sum(w * S - mu * jnp.sum(phi * phi, axis=1))

@@ -13,12 +13,16 @@ keep this cheap:
   no 4·3n-wide Hessian is ever formed.
 * Start-up stages (RK4, i < 3) and every stage of the pure RK4 scheme are nonlinear in the
   whole w = (ŝ, k, φ): their full Jacobian/Hessian comes from hyper-dual evaluation of the step.
+* With the RK4 scheme and ``quadrature`` = "rk4", the stage cost c_i − τμ‖φ_i‖² uses the
+  step's own RK4 stage points: the step and its cost come out of one hyper-dual evaluation of
+  w ↦ [φ̂_i(w); L_i(w)] (for RK4, w = z), so the stage points are shared, and the separate
+  local evaluation of f is skipped (RK4 uses only the whole step's derivatives).
 * With the scheme's ``quadrature`` = "ab4", L_i = τ(w_i S_i + P_i), S the state part and
   P = −μ‖φ‖² (docs/quadrature.md): S and P are lifted as two rows and combined with the fixed
   weight w_i afterwards, which is linear, so L_z and L_zz stay exact.
 
 The solver needs the second derivatives contracted with a costate λ_{i+1} (Pantoja's stagewise
-Newton; FORMULATION §5): ``contracted_step_hessian`` returns λ_{i+1}ᵀ ∇²_w φ̂_i per stage.
+Newton; docs/formulation.md §5): ``contracted_step_hessian`` returns λ_{i+1}ᵀ ∇²_w φ̂_i per stage.
 Variable order of w everywhere: [ŝ (n_s); k (n_k); φ (n_phi)].
 """
 
@@ -140,6 +144,8 @@ def stage_derivatives(scheme, weights, s, k, phi, mu, method: str = "structured"
     loop = scheme.loop
     n_x, n_k = loop.n_x, loop.n_k
     N = phi.shape[0]
+    if scheme.quadrature == "rk4":
+        return _rk4_consistent(scheme, weights, s, k, phi, mu)
     z = jnp.concatenate([scheme.state(s[:N]), jnp.broadcast_to(k, (N, n_k)), phi], axis=1)
     local = _local_generic if method == "generic" else _local_structured
     val, jac, hess = jax.vmap(partial(local, scheme, weights, mu))(z)
@@ -165,6 +171,31 @@ def stage_derivatives(scheme, weights, s, k, phi, mu, method: str = "structured"
         L, L_z, L_zz = combine(val), combine(jac), combine(hess)
     return StageDerivatives(f=val[:, :n_x], f_z=jac[:, :n_x], f_zz=hess[:, :n_x],
                             L=L, L_z=L_z, L_zz=L_zz, full_z=full_z, full_zz=full_zz)
+
+
+def _rk4_consistent(scheme, weights, s, k, phi, mu) -> StageDerivatives:
+    """Stage derivatives of the RK4 game with the cost on the RK4 stages (quadrature "rk4").
+
+    One hyper-dual lift per stage of w ↦ [x_{i+1}(w); c_i(w) − τμ‖φ_i‖²] over all pairs of w.
+    The ``f`` fields (unused for RK4) are returned empty.
+    """
+    loop = scheme.loop
+    n_x, n_k = loop.n_x, loop.n_k
+    N = phi.shape[0]
+    cost = partial(state_cost, loop, weights)
+
+    def step_and_cost(w):
+        x, kk, ph = w[:n_x], w[n_x:n_x + n_k], w[n_x + n_k:]
+        x_next, c = scheme.step_and_cost(x, kk, ph, cost)
+        return jnp.concatenate([x_next, (c - scheme.tau * mu * (ph @ ph))[None]])
+
+    w = jnp.concatenate([s[:N], jnp.broadcast_to(k, (N, n_k)), phi], axis=1)
+    val, jac, hess = jax.vmap(lambda wi: jacobian_hessian(step_and_cost, wi))(w)
+    n_w = w.shape[1]
+    empty = jnp.zeros((N, n_x, 0))
+    return StageDerivatives(f=jnp.zeros((N, n_x)), f_z=empty, f_zz=jnp.zeros((N, n_x, 0, 0)),
+                            L=val[:, n_x], L_z=jac[:, n_x], L_zz=hess[:, n_x],
+                            full_z=jac[:, :n_x], full_zz=hess[:, :n_x].reshape(N, n_x, n_w, n_w))
 
 
 def _z_to_w(scheme):

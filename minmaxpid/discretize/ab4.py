@@ -1,4 +1,4 @@
-"""Explicit 4th-order Adams–Bashforth on the extended state, eq. (54) with FORMULATION §3.
+"""Explicit 4th-order Adams–Bashforth on the extended state, eq. (54) with docs/formulation.md §3.
 
     ŝ_i = [x_i; f_{i−1}; f_{i−2}; f_{i−3}]                                     [4·3n]
     f_i = f(x_i, k, φ_i)
@@ -42,6 +42,9 @@ def quadrature_weights(N: int, quadrature: str = "rectangle") -> np.ndarray:
     Args: N ≥ 4 steps.  Returns: [N] float64 (NumPy: N is static under jit).
     """
     check_quadrature(quadrature)
+    if quadrature == "rk4":
+        raise ValueError("quadrature 'rk4' has no grid weights: it integrates the cost over the "
+                         "RK4 stage points of each step (discretize.rk4.rk4_step_and_cost)")
     if quadrature == "rectangle":
         return np.ones(N)
     # In integer units of 1/24, so that every weight is the correctly rounded w_i.
@@ -71,7 +74,7 @@ class AB4:
     n_startup = 3
 
     def __post_init__(self):
-        check_quadrature(self.quadrature)
+        check_quadrature(self.quadrature, "ab4")
 
     @property
     def n_s(self) -> int:

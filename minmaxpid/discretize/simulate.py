@@ -66,6 +66,7 @@ class Trajectory:
         t: [N+1] s.   x: [N+1, 3n] states [q̂; q̇; v].   u: [N+1, n] PID torque (13).
         tau: [N+1, n] applied torque u + g(q) (11).   phi: [N, n_phi] faults.
         q_d: [n] set-point.   scheme: name of the discretisation.
+        k: [3n] the gains it was simulated with (None when not known).
     """
 
     t: np.ndarray
@@ -75,6 +76,7 @@ class Trajectory:
     phi: np.ndarray
     q_d: np.ndarray
     scheme: str
+    k: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -119,4 +121,5 @@ def simulate(scheme, x0, k, phi=None, n_steps: int | None = None) -> Trajectory:
     n_steps = phi.shape[0]
     t = np.arange(n_steps + 1) * scheme.tau
     return Trajectory(t=t, x=np.asarray(x), u=np.asarray(u), tau=np.asarray(tau_a),
-                      phi=np.asarray(phi), q_d=np.asarray(scheme.loop.q_d), scheme=scheme.name)
+                      phi=np.asarray(phi), q_d=np.asarray(scheme.loop.q_d), scheme=scheme.name,
+                      k=np.asarray(k, dtype=np.float64))

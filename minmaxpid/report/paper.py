@@ -60,9 +60,11 @@ def _row(label: str, source: str, k: np.ndarray | None, mu, syntheses, status=No
     problem = any_synth.game.problem
     traj = problem.simulate(k)
     row["threshold"] = {p: _threshold(s, k) for p, s in syntheses.items()}
-    row["J_phi0"] = {p: response_metrics(traj, s.game.problem.weights, s.game.problem.quadrature)["J"]
+    # Each preset's J on its own discretisation (the robust game is RK4, the paper's AB4).
+    row["J_phi0"] = {p: response_metrics(s.game.problem.simulate(k), s.game.problem.weights,
+                                         s.game.problem.quadrature, s.game.problem.scheme)["J"]
                      for p, s in syntheses.items()}
-    m = response_metrics(traj, problem.weights, problem.quadrature)
+    m = response_metrics(traj, problem.weights, problem.quadrature, problem.scheme)
     row.update(settling_time=m["settling_time"], final_error=m["final_error"],
                final_error_norm=m["final_error_norm"], max_abs_torque=m["max_abs_torque"])
     lams = loop_eigenvalues(problem.loop, np.zeros(problem.loop.n_x), k)

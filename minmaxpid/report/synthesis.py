@@ -70,11 +70,12 @@ def responses(synthesis: "Synthesis") -> dict[str, "Trajectory"]:
     return out
 
 
-def response_metrics(traj: "Trajectory", weights, quadrature: str = "rectangle") -> dict[str, Any]:
+def response_metrics(traj: "Trajectory", weights, quadrature: str = "rectangle",
+                     scheme=None) -> dict[str, Any]:
     """Performance of one response: τΣ(q̂ᵀQq̂ + uᵀRu) (eq. 55 without the μ terms; with the
-    problem's ``quadrature``), its two parts, settling times (2 % band), final error q̂(t_f),
-    peak |τ| and |u|."""
-    terms = cost_terms(traj, weights, quadrature)
+    problem's ``quadrature``, for "rk4" on its ``scheme``), its two parts, settling times
+    (2 % band), final error q̂(t_f), peak |τ| and |u|."""
+    terms = cost_terms(traj, weights, quadrature, scheme)
     return {"J": terms["position"] + terms["control"], "J_terms": terms,
             "settling_time": settling_times(traj.t, traj.q_hat),
             "final_error": traj.q_hat[-1],
@@ -175,7 +176,7 @@ def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Traject
     if s is not None:
         phi_energy = p.horizon.tau * float(np.sum(s.phi ** 2))
         delta_energy = float(s.delta @ (game.P0_array @ s.delta))
-        perf = response_metrics(trajectories["worst"], p.weights, p.quadrature)["J"]
+        perf = response_metrics(trajectories["worst"], p.weights, p.quadrature, p.scheme)["J"]
         worst = {"delta": s.delta, "delta_q_hat": s.delta[:n], "delta_dq": s.delta[n:2 * n],
                  "delta_v": s.delta[2 * n:], "phi_file": CSV["worst"],
                  "phi_columns": p.faults.channel_names(),
@@ -212,7 +213,7 @@ def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Traject
                     "feedthrough_bound": info.get("feedthrough_bound"),
                     "proposition1": _proposition1(info["proposition1"]),
                     "descent": _descent(info.get("descent"), n)},
-        "responses": {name: response_metrics(traj, p.weights, p.quadrature)
+        "responses": {name: response_metrics(traj, p.weights, p.quadrature, p.scheme)
                       for name, traj in trajectories.items()},
         "responses_note": "J here is tau sum(q_hat'Q q_hat + u'R u) over the response with the "
                           "preset's weights (eq. 55 at phi = 0 for initial/tuned)",

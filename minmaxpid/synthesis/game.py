@@ -1,4 +1,4 @@
-"""The zero-sum game of the product (FORMULATION §5, §10), its presets and its plain-JAX form.
+"""The zero-sum game of the product (docs/formulation.md §5, §10), its presets and its plain-JAX form.
 
     J(k, φ, δ; μ) = τ Σ_{i<N} (q̂_iᵀ Q q̂_i + u_iᵀ R u_i − μ‖φ_i‖²) − μ δᵀ P0 δ,   x_0 = x̄_0 + δ
 
@@ -6,10 +6,13 @@ The minimiser chooses the gains k [3n]; the maximiser chooses the faults φ [N, 
 P0 is given, an offset δ [3n] of the whole initial state (position error, velocity, integrator).
 P0 = None is the paper's Problem 1 (no initial-state player, δ ≡ 0).
 
-Presets (FORMULATION §10):
+Presets (docs/formulation.md §10):
 * ``paper``: Q = I, R = I, no δ — exactly the paper's Problem 1, degenerate or not (§9).
 * ``robust`` (default): Q = I, R = r·diag(1/ū_j²) (Bryson's rule with the effort limits ū_j;
-  ū_j = 1 where the robot gives none, so the paper's robot gets R = r·I), r = 10⁻⁴, P0 = I.
+  ū_j = 1 where the robot gives none, so the paper's robot gets R = r·I), r = 10⁻⁴, P0 = I,
+  on the consistent discretisation: scheme RK4 with φ held per step and quadrature "rk4" (the
+  cost on the RK4 stages), whatever the problem's own scheme (docs/decisions.md, "A game
+  consistent with the continuous loop"). The paper preset keeps the problem's scheme (AB4).
 
 ``game_objective`` / ``game_gradient`` / ``dense_hessian`` are the plain JAX autodiff forms of
 the game: the reference for the structured Newton step (tests, benchmark) and the merit of the
@@ -27,7 +30,8 @@ from .._jax import jax, jnp
 from ..objective import Weights, as_weight_matrix, objective
 
 PRESETS = ("robust", "paper")
-ROBUST_R = 1e-4  # r of FORMULATION §10, in (rad or m)² per (N·m or N)² at ū = 1
+ROBUST_SCHEME = "rk4"  # scheme and quadrature of the robust game (docs/decisions.md)
+ROBUST_R = 1e-4  # r of docs/formulation.md §10, in (rad or m)² per (N·m or N)² at ū = 1
 
 
 def bryson_R(robot, r: float = ROBUST_R) -> np.ndarray:
@@ -70,7 +74,10 @@ class Game:
             return cls(problem.replace(weights=Weights.identity(n)), None, "paper")
         if preset == "robust":
             weights = Weights(np.eye(n), bryson_R(problem.robot))
-            return cls(problem.replace(weights=weights), np.eye(3 * n), "robust")
+            # The consistent game: one-step RK4 with φ held per step and the cost on the RK4
+            # stages, 4th order for every fault the maximiser may choose (docs/decisions.md).
+            return cls(problem.replace(weights=weights, scheme_name=ROBUST_SCHEME,
+                                       quadrature=ROBUST_SCHEME), np.eye(3 * n), "robust")
         raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
 
     @property

@@ -5,7 +5,7 @@
 The discrete response (AB4 or RK4 on the grid t_i = iτ, x_0 = x̄0 + δ, φ_i on [t_i, t_{i+1}))
 is compared with the continuous one of :func:`~minmaxpid.evaluation.simulate_scenarios` from
 the same x̄0 + δ, driven by φ(t) read from the samples: held (the discrete model's convention,
-FORMULATION §3) or linearly interpolated; or by a given smooth ``signal(t)`` whose samples
+docs/formulation.md §3) or linearly interpolated; or by a given smooth ``signal(t)`` whose samples
 φ_i = signal(t_i) drive the discrete model (the convergence tests).
 
 What to expect (docs/validation.md):
