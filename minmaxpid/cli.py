@@ -155,7 +155,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     phi0 = np.zeros((h.N, problem.loop.n_phi))
     J = float(objective(problem.scheme, problem.weights, problem.x0, problem.k0, phi0, 0.0))
     objective_s = time.perf_counter() - t0
-    J_terms = cost_terms(traj, problem.weights, problem.quadrature)
+    J_terms = cost_terms(traj, problem.weights, problem.quadrature, problem.scheme)
 
     # Smallest Re(τλ) over both linearisation points (AB4 needs > −0.3 on the real axis).
     tau_lams = h.tau * np.concatenate([eigs["set-point"], eigs["initial state"]])
