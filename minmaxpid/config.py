@@ -13,7 +13,8 @@ Schema (tables and keys; ``*`` = required; every other key has the default shown
     [faults]      F_p, F_v (number s = s·I, or a matrix [n, s] as a list of rows; 1.0)
     [gains]*      K_P*, K_D*, K_I* ([n] positive diagonals)
     [horizon]     t_f (s, 2.0), N (int ≥ 4, 2000), scheme ("ab4" | "rk4", "ab4"), quadrature
-                  ("rectangle" | "ab4", "rectangle"; the running cost's rule, docs/quadrature.md)
+                  ("rectangle" | "ab4" | "rk4", "rectangle"; the running cost's rule,
+                  docs/quadrature.md; "rk4" needs scheme "rk4")
     [weights]     Q, R (number, [n] diagonal or [n, n] matrix; 1.0 = the paper's identity)
     [solver]      newton_tol (1e-4), bisection_tol (1e-3), max_newton_iterations (50),
                   max_bisection_steps (60), descent_iterations (20; 0 = no threshold descent)
@@ -271,7 +272,11 @@ class _Builder:
             value = self.get("horizon", key)
             if not isinstance(value, str) or value not in valid:
                 raise self.fail(where, f"{key} must be one of {valid}, got {value!r}")
-        return horizon, self.get("horizon", "scheme"), self.get("horizon", "quadrature")
+        scheme, quadrature = self.get("horizon", "scheme"), self.get("horizon", "quadrature")
+        if quadrature == "rk4" and scheme != "rk4":
+            raise self.fail(where, f"quadrature 'rk4' integrates the cost on the RK4 stages and "
+                                   f"needs scheme = \"rk4\", got scheme {scheme!r}")
+        return horizon, scheme, quadrature
 
     def weights(self, n: int) -> Weights:
         where = "[weights]"

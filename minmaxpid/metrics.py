@@ -70,3 +70,28 @@ def cost_terms(traj, weights, quadrature: str = "rectangle", scheme=None) -> dic
     w = quadrature_weights(q_hat.shape[0], quadrature)
     return {"position": tau * float(np.einsum("i,ij,jk,ik->", w, q_hat, weights.Q, q_hat)),
             "control": tau * float(np.einsum("i,ij,jk,ik->", w, u, weights.R, u))}
+
+
+def high_frequency_share(phi: np.ndarray, tau: float, cutoff_hz: float | None = None) -> dict:
+    """Share of a sampled signal's energy above ``cutoff_hz`` (default 1/(8τ): a quarter of the
+    Nyquist frequency 1/(2τ)) — how much of φ lives at the scale of the grid.
+
+    Measured on the orthonormal DCT-II of each channel (the even extension: no leakage from a
+    signal that does not end where it starts, and Parseval holds): bin j has frequency
+    j/(2Nτ) Hz. Args: phi [N, c] (held samples), tau (s). Returns {"share": overall (energy of
+    all channels above the cutoff / all energy; 0 for a zero signal), "by_channel": [c],
+    "cutoff_hz"}.
+    """
+    from scipy.fft import dct
+
+    phi = np.asarray(phi, dtype=np.float64)
+    if phi.ndim != 2 or phi.shape[0] < 2:
+        raise ValueError(f"phi must have shape [N ≥ 2, channels], got {phi.shape}")
+    N = phi.shape[0]
+    cutoff = 1.0 / (8.0 * tau) if cutoff_hz is None else float(cutoff_hz)
+    power = dct(phi, type=2, norm="ortho", axis=0) ** 2
+    high = np.arange(N) / (2.0 * N * tau) > cutoff
+    total, above = power.sum(axis=0), power[high].sum(axis=0)
+    by_channel = [float(a / t) if t > 0 else 0.0 for a, t in zip(above, total)]
+    share = float(above.sum() / total.sum()) if total.sum() > 0 else 0.0
+    return {"share": share, "by_channel": by_channel, "cutoff_hz": cutoff}

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..discretize.simulate import simulate
-from ..metrics import SETTLING_BAND, cost_terms, settling_times
+from ..metrics import SETTLING_BAND, cost_terms, high_frequency_share, settling_times
 from .outputs import json_ready, write_json, write_trajectory_csv, write_tree
 from .plots import plot_errors, plot_faults, plot_positions, plot_torques
 from .synthesis_md import tune_markdown
@@ -182,6 +182,8 @@ def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Traject
                  "phi_columns": p.faults.channel_names(),
                  "phi_max_abs": np.abs(s.phi).max(axis=0),
                  "phi_energy": phi_energy, "delta_energy": delta_energy,
+                 # energy share of φ* above 1/(8τ): grid-scale content (want < 1 %)
+                 "phi_high_frequency": high_frequency_share(s.phi, p.horizon.tau),
                  "performance": perf,
                  # J* from the worst-case trajectory: τΣ‖z‖² − μ(τΣ‖φ*‖² + δ*ᵀP0δ*)
                  "J_from_trajectory": perf - s.mu * (phi_energy + delta_energy)}

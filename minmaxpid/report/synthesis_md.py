@@ -138,6 +138,12 @@ def _result(r: Mapping[str, Any]) -> list[str]:
               f"{fmt(w['delta_energy'], '.4g')}, τΣ‖z‖² = {fmt(w['performance'], '.4g')} "
               f"(z = (Q^½q̂, R^½u)), so τΣ‖z‖² − μ(τΣ‖φ*‖² + δ*ᵀP0δ*) = "
               f"{fmt(w['J_from_trajectory'], '.8g')} (J* = {fmt(r['J'], '.8g')}).", ""]
+    hf = w.get("phi_high_frequency")
+    if hf is not None:
+        lines += [f"Grid-scale content of φ*: {fmt(100 * hf['share'], '.3g')} % of its energy lies "
+                  f"above 1/(8τ) = {fmt(hf['cutoff_hz'], 'g')} Hz (per channel "
+                  f"{', '.join(fmt(100 * c, '.2g') + ' %' for c in hf['by_channel'])}); a worst "
+                  f"case that belongs to the robot, not to the grid, keeps this below 1 %.", ""]
     return lines
 
 
