@@ -14,7 +14,8 @@ What to expect (docs/validation.md):
   to 4th order in N; the costs to the order of the quadrature — 1st for the left-rectangle
   sum (55), 4th with ``quadrature = "ab4"``;
 * a held fault with jumps (any sequence, read as held): the RK4 scheme agrees to 4th order (a
-  one-step method restarted every step, φ constant inside it); AB4 does not — its steps
+  one-step method restarted every step, φ constant inside it), and with ``quadrature = "rk4"``
+  (the robust preset's game) so does J; AB4 does not — its steps
   extrapolate f across the jumps, which is first order, and the error after a jump of size Δφ
   is O(Δφ).  The game's worst case φ* is such a sequence (it uses the start-up steps and the
   grid's Nyquist frequency), so its replay measures how much of J* is the discretisation's.
@@ -97,7 +98,25 @@ class Replay:
         out = {key: getattr(self, key) for key in keys}
         out["z2_gap"] = self.z2_gap
         out["J_gap"] = self.J_discrete - self.J_continuous
+        out["J_gap_relative"] = self.J_gap_relative
+        out["state_scale"] = self.state_scale
+        out["state_error_relative"] = self.state_error_relative
         return out
+
+    @property
+    def J_gap_relative(self) -> float:
+        """|J_discrete − J_continuous| / |J_continuous| (the issue's "J within 0.5 %")."""
+        return abs(self.J_discrete - self.J_continuous) / abs(self.J_continuous)
+
+    @property
+    def state_scale(self) -> float:
+        """The state's scale: max over the grid and the components of |x_discrete|."""
+        return float(np.abs(self.x_discrete).max())
+
+    @property
+    def state_error_relative(self) -> float:
+        """``state_error`` / ``state_scale`` (the issue's "below 1e-3 of the state's scale")."""
+        return self.state_error / self.state_scale
 
 
 def _samples(channel: int, t, values, interpolation: str) -> Samples:
