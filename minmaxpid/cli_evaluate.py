@@ -1,7 +1,9 @@
 """``minmaxpid evaluate``: judge gain sets under sensor faults (see :mod:`minmaxpid.cli`).
 
 The command reads and checks every input (config, [evaluation] table, gains files, scenario
-file) before the first simulation, runs :func:`minmaxpid.evaluation.evaluate` with progress on
+file, --weights) before the first simulation, chooses the weights Q, R of the metrics
+(:mod:`minmaxpid.evaluation.weights`: by default a tune result's game weights, so that tuned
+gains are judged on the cost they were tuned for; the choice is printed and recorded), runs :func:`minmaxpid.evaluation.evaluate` with progress on
 stderr and writes DIR/evaluation.json, evaluation.md and the figures
 (:mod:`minmaxpid.report.evaluation`).
 """
@@ -42,6 +44,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from .evaluation.evaluate import evaluate
     from .evaluation.gainsets import collect_gain_sets
     from .evaluation.scenarios import load_scenarios
+    from .evaluation.weights import judging_weights, weights_line
     from .report.evaluation import evaluation_record, write_evaluation
     from .report.evaluation_md import headline
 
@@ -49,6 +52,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     problem = _apply_horizon_overrides(load_problem(args.config), args)
     settings = load_evaluation_settings(args.config)
     gain_sets = collect_gain_sets(problem, settings, files=args.gains, options=args.gain_set)
+    weights, weights_record = judging_weights(problem, gain_sets, args.weights)
+    problem = problem.replace(weights=weights)  # z = (Q^½q̂, R^½u) of every metric
     scenario_file = settings.scenarios if args.scenarios is None else (
         None if args.scenarios == "default" else args.scenarios)
     scenario_set = load_scenarios(scenario_file, faults=problem.faults, t_f=problem.horizon.t_f)
@@ -58,6 +63,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                                       else options.monte_carlo_samples)
     seed = None if spec is None else (spec.seed if options.seed is None else options.seed)
     printer = ProgressPrinter()
+    printer.say(weights_line(weights_record))
     if spec is None and options.monte_carlo_samples:
         printer.say(f"note: {scenario_set.source} has no [monte_carlo] table, so there is no "
                     f"Monte Carlo draw (--samples/[evaluation] samples = "
@@ -72,7 +78,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     evaluation = evaluate(problem, gain_sets, scenario_set, options=options, progress=printer)
     record = evaluation_record(evaluation, problem=problem, scenario_set=scenario_set,
                                options=options, config=str(args.config), version=_version(),
-                               timing={"total_s": time.perf_counter() - t_start})
+                               timing={"total_s": time.perf_counter() - t_start},
+                               weights=weights_record)
     printer.say(f"writing {out_dir}/")
     write_evaluation(out_dir, evaluation, record, problem)
     runs = record["runs"]
@@ -81,6 +88,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
           f"{evaluation.systems} runs ({len(runs['unbounded'])} unbounded, "
           f"{len(runs['failed'])} failed) in {evaluation.seconds:.1f} s.")
     print(headline(record))
+    print("Judged with the " + weights_line(weights_record))
     print(f"Tables: {out_dir / 'evaluation.md'}; data: {out_dir / 'evaluation.json'}.")
     return 1 if runs["failed"] else 0
 
@@ -113,4 +121,11 @@ def add_evaluate_parser(sub) -> None:
                     help="Monte Carlo seed, overrides the scenario file")
     ev.add_argument("--t-f", metavar="T", dest="t_f", type=float, default=None,
                     help="final time in s, overrides [horizon] t_f")
+    ev.add_argument("--weights", metavar="problem|result", default=None,
+                    help="the weights Q, R of z = (Q^½q̂, R^½u) the gain sets are judged with: "
+                         "'problem' (the config's [weights]) or 'result' (the game weights of "
+                         "the first --gains tune result.json). Default: the tune results' "
+                         "game weights when every tune result has the same ones (e.g. the "
+                         "robust preset's R = 1e-4·I), the config's when there is none; "
+                         "results with different weights need this flag")
     ev.set_defaults(func=cmd_evaluate, N=None)

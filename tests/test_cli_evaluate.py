@@ -35,6 +35,11 @@ value = 0.02
 FAKE_TUNE = {"status": "converged", "reason": "every check passes", "preset": "robust",
              "gains": {"K_P": [150.0, 120.0, 60.0], "K_D": [90.0, 40.0, 25.0],
                        "K_I": [40.0, 40.0, 15.0]}, "mu": 1.73}
+EYE = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+# A tune result as result.json records its game: the robust preset's Q = I, R = 1e-4·I.
+ROBUST_TUNE = {**FAKE_TUNE, "problem": {"Q": EYE, "R": [[1e-4 * v for v in row] for row in EYE],
+                                        "P0": None}}
+PAPER_TUNE = {**FAKE_TUNE, "preset": "paper", "problem": {"Q": EYE, "R": EYE, "P0": None}}
 
 
 def run(argv):
@@ -186,6 +191,68 @@ def test_tune_result_unbounded_run_and_no_monte_carlo(tmp_path):
                                                      "responses_other.png"]
 
 
+def test_weights_of_the_problem_without_a_tune_result(paper_run):
+    out, _, stdout, stderr, r = paper_run
+    assert r["weights"]["source"] == "problem config" and r["weights"]["results"] == []
+    assert r["weights"]["Q"] == EYE and r["weights"]["R"] == EYE  # examples/paper.toml: Q = R = I
+    assert "weights: problem config: Q = 1·I, R = 1·I" in stderr
+    assert "Judged with the weights: problem config" in stdout
+    assert "**problem config**: Q = 1·I, R = 1·I" in (out / "evaluation.md").read_text("utf-8")
+
+
+def test_a_tune_result_is_judged_with_its_game_weights(tmp_path):
+    """Default: the result's game weights (R = 1e-4·I) for every gain set; --weights problem:
+    the config's. The metrics are those of evaluate() on the problem with those weights."""
+    import numpy as np
+
+    from minmaxpid import GainSet, Horizon, Weights, evaluate
+
+    scenarios = tmp_path / "tiny.toml"
+    scenarios.write_text(TINY, encoding="utf-8")
+    result = tmp_path / "robust" / "result.json"
+    result.parent.mkdir()
+    result.write_text(json.dumps(ROBUST_TUNE), encoding="utf-8")
+    common = ["--scenarios", str(scenarios), "--gains", str(result), "--t-f", "0.5"]
+    rc, stdout, stderr = run(["evaluate", PAPER, "--out", str(tmp_path / "d"), *common])
+    assert rc == 0, stderr
+    r = json.loads((tmp_path / "d" / "evaluation.json").read_text(encoding="utf-8"))
+    w = r["weights"]
+    assert w["source"] == "result.json game (robust preset)" and w["choice"] == "default"
+    assert w["R"] == ROBUST_TUNE["problem"]["R"] and w["Q"] == EYE
+    assert w["results"] == [{"gain_set": "robust", "file": str(result), "preset": "robust",
+                             "same": True}]
+    line = f"weights: result.json game (robust preset) of {result}: Q = 1·I, R = 0.0001·I"
+    assert line in stderr and line in stdout
+    text = (tmp_path / "d" / "evaluation.md").read_text(encoding="utf-8")
+    assert "**result.json game (robust preset)**: Q = 1·I, R = 0.0001·I" in text
+
+    rc, _, stderr = run(["evaluate", PAPER, "--out", str(tmp_path / "p"), *common,
+                         "--weights", "problem"])
+    assert rc == 0, stderr
+    rp = json.loads((tmp_path / "p" / "evaluation.json").read_text(encoding="utf-8"))
+    assert rp["weights"]["source"] == "problem config" and rp["weights"]["R"] == EYE
+    assert "weights: problem config: Q = 1·I, R = 1·I" in stderr
+
+    # The reference: evaluate() itself on the config's problem with the result's weights.
+    problem = load_problem(PAPER)
+    problem = problem.replace(horizon=Horizon(t_f=0.5, N=problem.horizon.N))  # as --t-f 0.5
+    scenario_set = load_scenarios(str(scenarios), faults=problem.faults, t_f=0.5)
+    gains = [GainSet(name, np.concatenate([g[k] for k in ("K_P", "K_D", "K_I")]))
+             for name, g in r["gain_sets"].items()]
+    for record, R in ((r, 1e-4), (rp, 1.0)):
+        judged = evaluate(problem.replace(weights=Weights(np.eye(3), R * np.eye(3))), gains,
+                          scenario_set)
+        for g in gains:
+            assert record["results"]["my bias"][g.name]["incremental_gain"] == pytest.approx(
+                judged.metrics["my bias"][g.name]["incremental_gain"], rel=1e-9)
+    # q̂ does not depend on the weights (up to the integrator's steps: the energies ride in the
+    # same ODE), ‖z − z⁰‖²/‖φ‖² does (R weighs the torque deviation).
+    for g in gains:
+        a, b = r["results"]["my bias"][g.name], rp["results"]["my bias"][g.name]
+        assert a["q_hat_l2"] == pytest.approx(b["q_hat_l2"], rel=1e-8)
+        assert a["incremental_gain"] < 0.5 * b["incremental_gain"]
+
+
 BAD_SCENARIO = TINY.replace("value = 0.02", "valu = 0.02")
 
 
@@ -202,6 +269,15 @@ BAD_SCENARIO = TINY.replace("value = 0.02", "valu = 0.02")
     (["--samples", "-1"], {}, ("--samples must be an integer ≥ 0, got -1",)),
     (["--scenarios", "{tmp}/tiny.toml", "--t-f", "0.2"], {"tiny.toml": TINY},
      ("scenario 'my bias'", "start = 0.3 s", "t_f = 0.2 s")),  # a fault that never acts
+    (["--weights", "fancy"], {}, ("--weights must be one of problem, result, got 'fancy'",)),
+    (["--weights", "result"], {}, ("--weights result: no --gains FILE is a minmaxpid tune",)),
+    (["--gains", "r={tmp}/robust.json", "--gains", "p={tmp}/paper.json"],
+     {"robust.json": json.dumps(ROBUST_TUNE), "paper.json": json.dumps(PAPER_TUNE)},
+     ("tuned with different weights", "robust.json (robust preset: Q = 1·I, R = 0.0001·I)",
+      "paper.json (paper preset: Q = 1·I, R = 1·I)", "--weights problem", "--weights result")),
+    (["--gains", "{tmp}/r.json"], {"r.json": json.dumps({**FAKE_TUNE, "problem": {
+        "Q": EYE, "R": [[1.0, 0.0], [0.0, 1.0]]}})},
+     ("r.json: problem.R must be 3×3 for this robot",)),
 ])
 def test_bad_input_exits_2_before_simulating(tmp_path, extra, files, fragments):
     for name, text in files.items():

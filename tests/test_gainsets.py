@@ -189,3 +189,46 @@ def test_a_repeat_with_the_same_gains_is_kept_once(problem, tmp_path):
     sets = collect_gain_sets(problem, load_evaluation_settings(PAPER), files=[path])
     assert [g.name for g in sets] == ["initial", "paper (99)", "fast"]
     assert sets[0].source == "config [gains]"  # the first source is kept
+
+
+def test_a_tune_result_carries_its_game_weights(problem, tmp_path):
+    """result.json's problem.Q, problem.R (the game's) ride with its gains; the weights chosen
+    for an evaluation follow the rules of minmaxpid.evaluation.weights."""
+    from minmaxpid.evaluation.weights import WeightsError, judging_weights
+
+    def result(folder, preset, r):
+        path = tune_result(tmp_path / folder)
+        data = json.loads(path.read_text())
+        data.update(preset=preset, problem={"Q": np.eye(3).tolist(),
+                                            "R": (r * np.eye(3)).tolist()})
+        return write(path, data)
+
+    robust = result("robust", "robust", 1e-4)
+    (g,) = gain_sets_from_json(robust, 3)
+    assert g.weights["preset"] == "robust" and g.weights["file"] == str(robust)
+    np.testing.assert_array_equal(g.weights["R"], 1e-4 * np.eye(3))
+    (renamed,) = gain_sets_from_json(f"mine={robust}", 3)
+    assert renamed.name == "mine" and renamed.weights["preset"] == "robust"
+    np.testing.assert_array_equal(renamed.weights["R"], g.weights["R"])
+    assert gain_sets_from_json(tune_result(tmp_path / "bare"), 3)[0].weights is None  # none saved
+    initial = initial_gain_set(problem)
+
+    w, rec = judging_weights(problem, [initial])  # no tune result: the config's Q = R = I
+    assert w == problem.weights and rec["source"] == "problem config" and rec["results"] == []
+    w, rec = judging_weights(problem, [initial, g])
+    np.testing.assert_array_equal(w.R, 1e-4 * np.eye(3))
+    assert rec["source"] == "result.json game (robust preset)" and rec["choice"] == "default"
+    w, rec = judging_weights(problem, [initial, g], "problem")
+    assert w == problem.weights and rec["source"] == "problem config"
+
+    (paper,) = gain_sets_from_json(result("literal", "paper", 1.0), 3)
+    with pytest.raises(WeightsError, match=r"tuned with different weights .*robust preset: Q = "
+                                           r"1·I, R = 0\.0001·I.*paper preset: Q = 1·I, R = 1·I"):
+        judging_weights(problem, [initial, g, paper])
+    w, rec = judging_weights(problem, [initial, paper, g], "result")  # the first result's
+    np.testing.assert_array_equal(w.R, np.eye(3))
+    assert rec["source"] == "result.json game (paper preset)"
+    assert [(r["gain_set"], r["same"]) for r in rec["results"]] == [("literal", True),
+                                                                    ("robust", False)]
+    with pytest.raises(WeightsError, match="--weights must be one of problem, result, got 'both'"):
+        judging_weights(problem, [initial, g], "both")

@@ -20,3 +20,8 @@ def test_readme_python_example_runs(capsys):
     assert str(result.status) in capsys.readouterr().out
     judged = namespace["judged"]
     assert judged.monte_carlo.samples == 8 and set(judged.metrics["bias p1"]) == {"initial", "tuned"}
+    # Judged with the game's weights (R = 1e-4·I), as the example says, and its comment holds:
+    # the tuned gains' incremental gain on the bias is within the certified μ*.
+    game = namespace["game"]
+    assert game.weights == result.game.problem.weights and game.weights.R[0, 0] == 1e-4
+    assert judged.metrics["bias p1"]["tuned"]["incremental_gain"] <= result.mu

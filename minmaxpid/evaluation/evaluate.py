@@ -32,11 +32,17 @@ _NOMINAL = Scenario("(fault-free reference)", "nominal")
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class GainSet:
-    """A named gain vector k = [K_P; K_D; K_I] [3n] and where it came from."""
+    """A named gain vector k = [K_P; K_D; K_I] [3n] and where it came from.
+
+    ``weights``: for gains read from a ``minmaxpid tune`` result.json, the game's weights they
+    were tuned with, {"Q": [n, n], "R": [n, n], "preset", "file"} (None when not known); see
+    :mod:`.weights` for how an evaluation uses them.
+    """
 
     name: str
     k: np.ndarray
     source: str = ""
+    weights: Mapping | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:

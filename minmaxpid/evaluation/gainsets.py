@@ -8,8 +8,9 @@
 
 A JSON gains file is one of
 
-    (a) a ``minmaxpid tune`` result.json: {"gains": {"K_P", "K_D", "K_I"}, "preset", "status"};
-        named after its folder (runs/robust/result.json -> "robust"), else its preset;
+    (a) a ``minmaxpid tune`` result.json: {"gains": {"K_P", "K_D", "K_I"}, "preset", "status",
+        "problem": {"Q", "R", ...}}; named after its folder (runs/robust/result.json ->
+        "robust"), else its preset; its game weights Q, R go into the GainSet's ``weights``;
     (b) {"K_P": [n], "K_D": [n], "K_I": [n]} with an optional "name" (default: the file stem)
         and "source";
     (c) {name: {"K_P", "K_D", "K_I"[, "source"]}, ...}, which is also the "gain_sets" entry of
@@ -100,6 +101,25 @@ def config_gain_sets(settings) -> tuple[GainSet, ...]:
                  for name, gains in settings.gains.items())
 
 
+def _tuned_weights(where: str, text: str, data: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The game weights a tune result's gains were tuned with: its problem.Q and problem.R
+    (the game's, e.g. R = 10⁻⁴·I for the robust preset), or None when the file has none."""
+    problem = data.get("problem")
+    if not isinstance(problem, Mapping) or "Q" not in problem or "R" not in problem:
+        return None
+    out: dict[str, Any] = {"preset": data.get("preset"), "file": text}
+    for key in ("Q", "R"):
+        try:
+            m = np.asarray(problem[key], dtype=np.float64)
+        except (TypeError, ValueError):
+            m = None
+        if m is None or m.ndim != 2 or m.shape[0] != m.shape[1] or not np.isfinite(m).all():
+            raise GainSetError(f"{where}: problem.{key} must be a square matrix of finite "
+                               f"numbers (the game's weights), got {problem[key]!r}")
+        out[key] = m
+    return out
+
+
 def gain_sets_from_json(spec: str | os.PathLike, n: int) -> tuple[GainSet, ...]:
     """The gain sets of one JSON file (forms (a)–(c) of the module docstring).
 
@@ -140,7 +160,8 @@ def gain_sets_from_json(spec: str | os.PathLike, n: int) -> tuple[GainSet, ...]:
                                f"{status!r}: {data.get('reason', 'no reason given')})")
         name = path.absolute().parent.name or data.get("preset")
         source = f"{text} ({status})" if status else text
-        found = [_from_mapping(f"{where}: gains", name, data["gains"], n, source)]
+        g = _from_mapping(f"{where}: gains", name, data["gains"], n, source)
+        found = [GainSet(g.name, g.k, source=g.source, weights=_tuned_weights(where, text, data))]
     elif any(key in data for key in _KEYS):  # (b) one plain gain set
         name = data.get("name", path.stem)
         found = [_from_mapping(where, name, data, n, _source(text, data),
@@ -159,7 +180,7 @@ def gain_sets_from_json(spec: str | os.PathLike, n: int) -> tuple[GainSet, ...]:
         if len(found) != 1:
             raise GainSetError(f"--gains {spec}: NAME= renames one gain set; {text} has "
                                f"{len(found)}: {', '.join(g.name for g in found)}")
-        found = [GainSet(rename, found[0].k, source=found[0].source)]
+        found = [GainSet(rename, found[0].k, source=found[0].source, weights=found[0].weights)]
     return tuple(found)
 
 

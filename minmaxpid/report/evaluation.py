@@ -115,7 +115,8 @@ def _abnormal(evaluation: "Evaluation") -> dict[str, list[dict[str, str]]]:
 def evaluation_record(evaluation: "Evaluation", *, problem: "Problem",
                       scenario_set: "ScenarioSet", options: "EvaluationOptions",
                       config: str | None = None, version: str | None = None,
-                      timing: Mapping[str, float] | None = None) -> dict[str, Any]:
+                      timing: Mapping[str, float] | None = None,
+                      weights: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The content of evaluation.json (numpy values are converted when written).
 
     Args:
@@ -124,6 +125,9 @@ def evaluation_record(evaluation: "Evaluation", *, problem: "Problem",
         scenario_set: the scenario set it ran (descriptions, Monte Carlo distributions).
         options: the :class:`EvaluationOptions` used.  config: the problem file, for the record.
         timing: extra timings (s) beside the evaluation's own ``seconds``.
+        weights: where the problem's weights come from (the record of
+            :func:`~minmaxpid.evaluation.weights.judging_weights`: "source", "Q", "R", ...);
+            None: ``problem.weights`` with source null (not stated by the caller).
     """
     n = problem.n
     robot, faults = problem.robot, problem.faults
@@ -149,7 +153,8 @@ def evaluation_record(evaluation: "Evaluation", *, problem: "Problem",
         "robot": {"model": robot.name, "n": n, "joint_types": list(robot.joint_types)},
         "task": {"q0": problem.task.q0, "qd": problem.task.qd, "dq0": problem.task.dq0},
         "faults": {"F_p": faults.F_p, "F_v": faults.F_v, "channels": faults.channel_names()},
-        "weights": {"Q": problem.weights.Q, "R": problem.weights.R},
+        "weights": ({"source": None, "Q": problem.weights.Q, "R": problem.weights.R}
+                    if weights is None else dict(weights)),
         "t_f": evaluation.t_f,
         "gain_sets": {g.name: _gains(g.k, n, g.source) for g in evaluation.gain_sets},
         "simulator": {**dataclasses.asdict(options.simulator), "method": "DOP853",

@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from .synthesis_md import fmt, fmt_vec, md_table
+from .synthesis_md import _matrix, fmt, fmt_vec, md_table
 
 __all__ = ["best_marks", "evaluation_markdown", "headline"]
 
@@ -64,6 +64,7 @@ def _what(record: Mapping[str, Any]) -> list[str]:
         ["robot", f"{rob['model']} ({rob['n']} joints: {', '.join(rob['joint_types'])})"],
         ["task", f"q0 = {fmt_vec(record['task']['q0'])}, q_d = {fmt_vec(record['task']['qd'])}"],
         ["horizon", f"t_f = {fmt(record['t_f'], 'g')} s"],
+        ["weights of z = (Q^½q̂, R^½u)", _weights(record.get("weights"))],
         ["scenario file", f"`{record['scenario_file']}`"],
         ["scenarios", f"{len(record['scenarios'])}: "
                       + ", ".join(f"{c} ({k})" for c, k in classes.items())],
@@ -82,6 +83,19 @@ def _what(record: Mapping[str, Any]) -> list[str]:
             "Gain sets (diagonals; K_P in N·m/rad or N/m, K_D in N·m·s/rad or N·s/m, K_I in "
             "N·m/(rad·s) or N/(m·s)):", "",
             md_table(["gain set", "K_P", "K_D", "K_I", "source"], gains), ""]
+
+
+def _weights(w: Mapping[str, Any] | None) -> str:
+    """Q, R and where they come from (the problem file or a tune result's game)."""
+    if not w:
+        return "n/a"
+    text = f"Q = {_matrix(w['Q'])}, R = {_matrix(w['R'])}"
+    if w.get("source"):
+        text = f"**{w['source']}**: {text}"
+        files = [r["file"] for r in w.get("results", []) if r["same"]]
+        if w["source"] != "problem config" and files:
+            text += f" (from `{'`, `'.join(files)}`)"
+    return text
 
 
 def _how(record: Mapping[str, Any]) -> list[str]:
