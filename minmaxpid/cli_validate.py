@@ -3,7 +3,7 @@
 
     minmaxpid validate RESULT.json --out DIR [--config CONFIG] [--gains FILE ...]
                        [--gain-set NAME=... ...] [--scenarios FILE] [--samples N] [--seed S]
-                       [--no-nominal]
+                       [--no-nominal] [--scale-to-worst [M,...]]
 
 RESULT.json is a ``tune`` result; its problem file (``problem.config``, looked up as written,
 then beside the result) is re-read with the result's N and t_f, and the game rebuilt from its
@@ -11,7 +11,10 @@ preset (the weights must match the result's). The worst case φ* is read from th
 trajectory_worst.csv. Gain sets: "tuned", "nominal" (min_k J(k, φ = 0, δ = 0), computed here),
 "initial", the config's [evaluation.gains] (the paper's (99) in examples/paper.toml), then each
 --gains file and --gain-set. DIR gets validation.json, validation.md, replay.png and the
-evaluation's files.
+evaluation's files. --scale-to-worst M,... (default 1) also runs every scenario and Monte Carlo
+draw with its fault amplitudes scaled to ‖φ‖² = M·‖φ*‖² (the worst case's fault energy), for each
+M; reported (validation.json "scaled", validation.md, the printed summary), not part of the
+verdict (:mod:`minmaxpid.validation.scaled`).
 """
 
 from __future__ import annotations
@@ -109,8 +112,25 @@ def _baselines(game, cfg, settings, files, gain_set_opts, nominal: bool, printer
     return check_unique(given), info
 
 
+def parse_multiples(text: str | None) -> tuple[float, ...]:
+    """--scale-to-worst's value "0.5,1,2" -> (0.5, 1.0, 2.0); None -> (); ValueError naming the
+    flag and the value unless every entry is a distinct positive finite number."""
+    if text is None:
+        return ()
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if not values or not all(np.isfinite(v) and v > 0 for v in values) \
+            or len(set(values)) < len(values):
+        raise ValueError(f"--scale-to-worst: expected distinct positive multiples of the worst "
+                         f"case's fault energy separated by commas (e.g. 0.5,1,2), got {text!r}")
+    return values
+
+
 def run_validation(game, worst, cfg, *, scenarios=None, samples=None, seed=None, files=(),
-                   gain_set_opts=(), nominal: bool = True, printer=None, result=None):
+                   gain_set_opts=(), nominal: bool = True, printer=None, result=None,
+                   scale_to_worst: tuple = ()):
     """Validation, its record and the evaluation's record (nothing written)."""
     from .config import load_evaluation_settings
     from .evaluation.scenarios import load_scenarios
@@ -134,7 +154,8 @@ def run_validation(game, worst, cfg, *, scenarios=None, samples=None, seed=None,
                 f"scenarios of {scenario_set.source}, t_f = {p.horizon.t_f:g} s"
                 + (", and the worst case replayed" if worst is not None else ""))
     validation = validate(game, worst, scenario_set, baselines=baselines,
-                          options=ValidationOptions(eval_options), progress=printer)
+                          options=ValidationOptions(eval_options, scale_to_worst=scale_to_worst),
+                          progress=printer)
     ev_record = evaluation_record(validation.evaluation, problem=p, scenario_set=scenario_set,
                                   options=eval_options, config=str(cfg), version=_version())
     from .report.validation import validation_record
@@ -168,15 +189,17 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from .report.validation import write_validation
 
     t0 = time.perf_counter()
+    multiples = parse_multiples(args.scale_to_worst)
     record, cfg, game, worst = load_result(args.result, args.config)
     printer = ProgressPrinter()
     if worst is None:
         printer.say(f"{args.result}: status {record['status']}, no saddle point: the baselines "
-                    "are evaluated, there is no certificate")
+                    "are evaluated, there is no certificate"
+                    + (" and no worst case to scale to (--scale-to-worst)" if multiples else ""))
     validation, vrec, ev_record = run_validation(
         game, worst, cfg, scenarios=args.scenarios, samples=args.samples, seed=args.seed,
         files=args.gains, gain_set_opts=args.gain_set, nominal=not args.no_nominal,
-        printer=printer, result=args.result)
+        printer=printer, result=args.result, scale_to_worst=multiples)
     vrec["timing"]["total_s"] = time.perf_counter() - t0
     printer.say(f"writing {out_dir}/")
     write_validation(out_dir, validation, vrec, ev_record, game.problem)
@@ -185,6 +208,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
           f"(scenario, metric) pairs and {len(vrec['worse_monte_carlo'])} Monte Carlo class "
           f"medians; {time.perf_counter() - t0:.1f} s. Report: "
           f"{out_dir / 'validation.md'}.")
+    if vrec["scaled"] is not None:
+        from .report.validation_md import scaled_sentence
+
+        print(scaled_sentence(vrec))
     return 0 if vrec["status"] in ("held", "held within discretisation") else 1
 
 
@@ -219,4 +246,9 @@ def add_validate_parser(sub) -> None:
     v.add_argument("--gain-set", metavar="NAME=K_P1,...,K_In", dest="gain_set",
                    action="append", default=[], help="a gain set as 3n numbers; repeatable")
     add_validation_flags(v)
+    v.add_argument("--scale-to-worst", metavar="M,...", dest="scale_to_worst", nargs="?",
+                   const="1", default=None,
+                   help="also run every scenario and Monte Carlo draw scaled to M times the "
+                        "worst case's fault energy ‖φ*‖², for each M (default 1): stress runs "
+                        "that put the certificate's μ*‖φ‖² term to work; not part of the verdict")
     v.set_defaults(func=cmd_validate)

@@ -4,7 +4,8 @@
     write_validation(out_dir, validation, record, evaluation_record, problem)
 
 Files: validation.json (status, certificate, margins per scenario and Monte Carlo draw, the
-worst case replayed, the discretisation gaps, where the tuned gains do worse), validation.md
+worst case replayed, the discretisation gaps, where the tuned gains do worse, and the scenarios
+scaled to the worst case's fault energy, ``scaled``, when asked for), validation.md
 (:mod:`.validation_md`), replay.png (the worst case: discrete against continuous), and every
 file of the evaluation (:mod:`.evaluation`: evaluation.json, evaluation.md, figures).
 """
@@ -87,6 +88,35 @@ def _monte_carlo(validation: "Validation") -> dict[str, Any] | None:
             "verdicts": [m.verdict for m in margins], "causes_per_draw": [m.cause for m in margins]}
 
 
+def _scaled(validation: "Validation") -> dict[str, Any] | None:
+    """The scenarios scaled to the worst case's fault energy (None when not asked for)."""
+    sc = validation.scaled
+    if sc is None:
+        return None
+
+    def case(c) -> dict[str, Any]:
+        return {"class": c.fault_class, "phi2": c.phi2, "skipped": c.skipped or None,
+                "runs": [r.as_dict() for r in c.runs]}
+    runs = sc.runs()
+    low = sc.smallest()
+    causes: dict[str, int] = {}
+    for _, r in runs:
+        if not r.margin.held:
+            key = r.margin.cause or r.margin.verdict
+            causes[key] = causes.get(key, 0) + 1
+    return {"target_phi2": sc.target, "multiples": list(sc.multiples), "reason": sc.reason or None,
+            "scenarios": {c.name: case(c) for c in sc.cases if not c.monte_carlo},
+            "monte_carlo": [{"name": c.name, **case(c)} for c in sc.cases if c.monte_carlo],
+            "runs": len(runs), "held": sum(r.margin.held for _, r in runs), "causes": causes,
+            "beyond_peak": sum(1 for _, r in runs if r.beyond),
+            "skipped": sum(1 for c in sc.cases if c.skipped),
+            "smallest": None if low is None else {
+                "scenario": low[0].name, "monte_carlo": low[0].monte_carlo,
+                "multiple": low[1].multiple, "scale": low[1].scale,
+                "margin": low[1].margin.margin, "relative": low[1].margin.relative,
+                "verdict": low[1].margin.verdict, "beyond_peak": list(low[1].beyond)}}
+
+
 def validation_record(validation: "Validation", *, problem: "Problem",
                       evaluation_record: Mapping[str, Any], result: str | None = None,
                       nominal: Mapping[str, Any] | None = None, version: str | None = None,
@@ -127,6 +157,7 @@ def validation_record(validation: "Validation", *, problem: "Problem",
         "margins": {name: _margin(m) for name, m in validation.margins.items()},
         "reference_margin": _margin(validation.reference_margin),
         "ray": [{"scale": sc, **m.as_dict()} for sc, m in validation.ray],
+        "scaled": _scaled(validation),
         "monte_carlo": _monte_carlo(validation),
         "replay": replay,
         "gain_sets": evaluation_record["gain_sets"],

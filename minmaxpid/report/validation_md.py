@@ -4,7 +4,8 @@
 
 Sections: the verdict; the certificate (what it promises); per fault class the tuned gains
 against every baseline with the certificate's margin; the Monte Carlo per class; where the
-tuned gains do worse, in plain words; the worst case replayed; violations; files.
+tuned gains do worse, in plain words; the worst case replayed; the stress runs along φ*; the
+scenarios scaled to the worst case's fault energy (with --scale-to-worst); violations; files.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Any
 from .evaluation_md import best_marks
 from .synthesis_md import fmt, md_table
 
-__all__ = ["COMPARED", "validation_markdown"]
+__all__ = ["COMPARED", "scaled_sentence", "validation_markdown"]
 
 #: Metrics of the comparison tables and of "where the tuned gains do worse".
 COMPARED = ("q_hat_l2", "u_l2", "incremental_gain", "peak_error_max", "steady_state_error_max",
@@ -196,6 +197,81 @@ def _ray(r: Mapping[str, Any]) -> list[str]:
             md_table(["s", "‖z‖²", "bound", "margin"], rows), ""]
 
 
+def scaled_sentence(r: Mapping[str, Any]) -> str:
+    """One sentence on the scaled scenarios ("" when there are none): for validate's summary."""
+    sc = r.get("scaled")
+    if not sc:
+        return ""
+    multiples = ", ".join(fmt(m, "g") for m in sc["multiples"])
+    head = (f"Scaled to the worst case's fault energy (‖φ*‖² = {_num(sc['target_phi2'])}, "
+            f"multiples {multiples}; stress runs, not part of the verdict): ")
+    if sc["reason"]:
+        return head + sc["reason"] + "."
+    low = sc["smallest"]
+    text = head + f"{sc['runs']} runs, {sc['held']} held"
+    if sc["causes"]:
+        text += " (" + ", ".join(f"{c}: {k}" for c, k in sc["causes"].items()) + ")"
+    if low is not None:
+        text += (f"; smallest relative margin {fmt(100 * low['relative'], '.3g')} % "
+                 f"({low['scenario']} at {fmt(low['multiple'], 'g')}·‖φ*‖², s = "
+                 f"{fmt(low['scale'], '.4g')})")
+    skipped = sc["skipped"]
+    return text + (f"; {sc['beyond_peak']} beyond φ*'s peak on some channel; {skipped} "
+                   f"{'scenario or draw' if skipped == 1 else 'scenarios or draws'} skipped "
+                   "(validation.md says why).")
+
+
+def _scaled(r: Mapping[str, Any]) -> list[str]:
+    sc = r.get("scaled")
+    if not sc:
+        return []
+    lines = ["## Scenarios scaled to the worst case's fault energy", "",
+             "Stress runs, not part of the verdict: every scenario and Monte Carlo draw with "
+             f"additive faults, its amplitudes times s so that ‖sφ‖² = m·‖φ*‖² "
+             f"(‖φ*‖² = {_num(sc['target_phi2'])}, the worst case's fault energy), from x̄0 with "
+             "the tuned gains: here the certificate's term μ*‖φ‖² carries the bound. "
+             "peak/φ*: the scaled fault's largest ratio of peak to max|φ*| over the channels; "
+             "above 1 (channels listed) the fault is outside the region the saddle point "
+             "speaks for.", ""]
+    if sc["reason"]:
+        return lines + [sc["reason"] + ".", ""]
+    rows = []
+    for name, c in sc["scenarios"].items():
+        if c["skipped"]:
+            rows.append([name, c["class"], _num(c["phi2"]), "—", "—", "—", "—", "—",
+                         f"skipped: {c['skipped']}", ""])
+        for e in c["runs"]:
+            beyond = (f" ({', '.join(e['beyond_peak'])})" if e["beyond_peak"] else "")
+            rows.append([name, c["class"], _num(c["phi2"]), fmt(e["multiple"], "g"),
+                         fmt(e["scale"], ".4g"), _num(e["phi2"]), _num(e["z2"]),
+                         _num(e["bound"]), _margin_cell(e),
+                         (fmt(e["peak_ratio"], ".3g") if e["peak_ratio"] is not None else
+                          "∞" if e["beyond_peak"] else "n/a") + beyond])
+    lines += [md_table(["scenario", "class", "‖φ‖² as written", "m", "s", "‖sφ‖²", "‖z‖²",
+                        "bound", "margin", "peak/φ*"], rows), ""]
+    mc = sc["monte_carlo"]
+    if mc:
+        by: dict[str, dict[str, Any]] = {}
+        for c in mc:
+            e = by.setdefault(c["class"], {"draws": 0, "skipped": set(), "runs": []})
+            e["draws"] += 1
+            if c["skipped"]:
+                e["skipped"].add(c["skipped"])
+            e["runs"] += c["runs"]
+        rows = []
+        for cls, e in by.items():
+            rel = [x["relative"] for x in e["runs"] if x["relative"] is not None]
+            rows.append([cls, str(e["draws"]), str(len(e["runs"])),
+                         str(sum(x["verdict"] == "held" for x in e["runs"])),
+                         f"{fmt(100 * min(rel), '.3g')} %" if rel else "—",
+                         str(sum(1 for x in e["runs"] if x["beyond_peak"])),
+                         "; ".join(sorted(e["skipped"]))])
+        lines += ["Monte Carlo draws, by class (each draw's runs are in validation.json):", "",
+                  md_table(["class", "draws", "scaled runs", "held", "least relative margin",
+                            "beyond φ*'s peak", "skipped"], rows), ""]
+    return lines + [scaled_sentence(r), ""]
+
+
 def _violations(r: Mapping[str, Any]) -> list[str]:
     bad = [(name, m) for name, m in r["margins"].items() if m and m["verdict"] != "held"]
     if r["replay"] and r["replay"]["margin"] and r["replay"]["margin"]["verdict"] != "held":
@@ -242,7 +318,7 @@ def validation_markdown(r: Mapping[str, Any], ev: Mapping[str, Any]) -> str:
              f"{fmt(r['timing']['seconds'], '.3g')} s." + (f" Result: `{r['result']}`."
                                                            if r.get("result") else ""), ""]
     for part in (_certificate(r), _class_tables(r, ev), _monte_carlo(r, ev), _worse(r, ev),
-                 _replay(r), _ray(r), _violations(r), _baselines(r, ev)):
+                 _replay(r), _ray(r), _scaled(r), _violations(r), _baselines(r, ev)):
         lines += part
     lines += ["## Files", "", "validation.json (everything above, per Monte Carlo draw too), "
               "evaluation.md and evaluation.json (every metric of every gain set), the response "

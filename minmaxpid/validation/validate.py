@@ -21,6 +21,7 @@ which and why), "no certificate" (no saddle point: the baselines are still evalu
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable, Sequence
 
@@ -35,6 +36,7 @@ from ..discretize.stability import loop_eigenvalues
 from ..evaluation.faults import Scenario
 from ..evaluation.simulator import simulate_scenarios
 from .replay import INTERPOLATIONS, Replay, held_faults, replay
+from .scaled import Scaled, scaled_check
 
 __all__ = ["Validation", "ValidationOptions", "WorstCase", "validate"]
 
@@ -61,14 +63,23 @@ class ValidationOptions:
     """evaluation: scenario runs and Monte Carlo.  interpolation: how φ* is read in the replay
     ("hold": the discrete model's convention).  replay: replay the worst case at all.
     ray: scales s of the stress runs s·(δ*, φ*) along the worst case (() for none): where the
-    local certificate stops holding."""
+    local certificate stops holding.  scale_to_worst: multiples m of the worst case's fault
+    energy (() for none): every scenario and draw is also run scaled to ‖φ‖² = m‖φ*‖²
+    (:mod:`.scaled`)."""
 
     evaluation: EvaluationOptions = dataclasses.field(default_factory=EvaluationOptions)
     interpolation: str = "hold"
     replay: bool = True
     ray: tuple = (0.5, 2.0, 4.0)
+    scale_to_worst: tuple = ()
 
     def __post_init__(self):
+        m = self.scale_to_worst
+        if not isinstance(m, tuple) or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                and v > 0 for v in m) or len(set(m)) < len(m):
+            raise ValueError(f"scale_to_worst must hold distinct positive finite multiples of "
+                             f"the worst case's fault energy, got {m!r}")
         if not all(isinstance(s, (int, float)) and not isinstance(s, bool) and s > 0
                    for s in self.ray):
             raise ValueError(f"ray must hold positive scales, got {self.ray!r}")
@@ -92,6 +103,8 @@ class Validation:
         poles: gain set name -> the slowest eigenvalue (largest real part, 1/s) of the loop
             linearised at the set-point: how well damped each gain set is.
         discretisation: the measured discrete/continuous gaps.  seconds: wall time.
+        scaled: the scenarios scaled to the worst case's fault energy
+            (:class:`~.scaled.Scaled`, None unless ``options.scale_to_worst``).
     """
 
     status: str
@@ -108,6 +121,7 @@ class Validation:
     seconds: float
     ray: tuple = ()
     poles: dict = dataclasses.field(default_factory=dict)
+    scaled: Scaled | None = None
 
     def all_margins(self) -> list[tuple[str, Margin]]:
         """(label, margin) of every checked response."""
@@ -229,8 +243,16 @@ def validate(game, worst: WorstCase | None, scenario_set: ScenarioSet, *,
                          cert.check_energies(rep.z2_continuous, rep.phi2_continuous, rep.delta2,
                                              peaks=cert.phi_peak))
     ray = _ray(p, worst, cert, options) if options.ray else ()
+    scaled = None
+    if options.scale_to_worst:  # stress runs too: reported, not part of the verdict
+        scaled = scaled_check(p, worst.k, cert, evaluation.scenarios,
+                              target=p.horizon.tau * float(np.sum(worst.phi ** 2)),
+                              multiples=options.scale_to_worst,
+                              monte_carlo=() if mc is None else mc.scenarios,
+                              options=options.evaluation.simulator,
+                              batch_size=options.evaluation.batch_size, progress=progress)
     result = Validation("", "", name, cert, evaluation, margins, cert.check(ref), mc_margins, rep,
-                        replay_margin, gaps, 0.0, ray, poles)
+                        replay_margin, gaps, 0.0, ray, poles, scaled=scaled)
     # The stress runs probe beyond the worst case on purpose: reported, not part of the verdict.
     status, reason = _status(result.all_margins())
     return dataclasses.replace(result, status=status, reason=reason,
