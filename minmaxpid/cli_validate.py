@@ -5,6 +5,11 @@
                        [--gain-set NAME=... ...] [--scenarios FILE] [--samples N] [--seed S]
                        [--no-nominal] [--scale-to-worst [M,...]]
 
+--falsify [--falsify-budget N] [--falsify-seed S] also searches the certificate's local region
+for a fault that breaks it (:mod:`minmaxpid.validation.falsify`, CMA-ES, N simulations, default
+400): falsify.json, falsify.png and a section of validation.md; exit 1 when it finds a violation
+beyond the discretisation allowance.
+
 RESULT.json is a ``tune`` result; its problem file (``problem.config``, looked up as written,
 then beside the result) is re-read with the result's N and t_f, and the game rebuilt from its
 preset (the weights must match the result's). The worst case φ* is read from the result's
@@ -187,6 +192,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     if out_dir.exists() and not out_dir.is_dir():
         raise NotADirectoryError(f"--out {out_dir}: exists and is not a directory")
     from .report.validation import write_validation
+    falsify_options = _falsify_options(args)  # bad flags: exit 2 before anything runs
 
     t0 = time.perf_counter()
     multiples = parse_multiples(args.scale_to_worst)
@@ -200,9 +206,16 @@ def cmd_validate(args: argparse.Namespace) -> int:
         game, worst, cfg, scenarios=args.scenarios, samples=args.samples, seed=args.seed,
         files=args.gains, gain_set_opts=args.gain_set, nominal=not args.no_nominal,
         printer=printer, result=args.result, scale_to_worst=multiples)
+    falsified = None if falsify_options is None else _falsify(game, worst, validation,
+                                                               falsify_options, printer)
+    if falsified is not None:
+        from .report.falsify import FALSIFY_FILES, falsify_summary
+
+        vrec["falsification"] = falsify_summary(falsified[1])
+        vrec["files"] = [*vrec["files"], *FALSIFY_FILES]
     vrec["timing"]["total_s"] = time.perf_counter() - t0
     printer.say(f"writing {out_dir}/")
-    write_validation(out_dir, validation, vrec, ev_record, game.problem)
+    write_validation(out_dir, validation, vrec, ev_record, game.problem, falsification=falsified)
     print(f"{game.problem.robot.name}, {record['preset']} preset: validation {vrec['status']} "
           f"({vrec['reason']}); a baseline beats the tuned gains on {len(vrec['worse'])} "
           f"(scenario, metric) pairs and {len(vrec['worse_monte_carlo'])} Monte Carlo class "
@@ -212,7 +225,75 @@ def cmd_validate(args: argparse.Namespace) -> int:
         from .report.validation_md import scaled_sentence
 
         print(scaled_sentence(vrec))
+    if falsified is not None:
+        from .report.falsify import falsify_sentence
+
+        print(falsify_sentence(vrec["falsification"]))
+        if falsified[0].status == "violated":
+            return 1
     return 0 if vrec["status"] in ("held", "held within discretisation") else 1
+
+
+def _falsify_options(args: argparse.Namespace):
+    """FalsifyOptions from --falsify, --falsify-budget, --falsify-seed (None without
+    --falsify); a ValueError naming the flag and its value for anything else."""
+    given = [flag for flag, value in (("--falsify-budget", args.falsify_budget),
+                                      ("--falsify-seed", args.falsify_seed)) if value is not None]
+    if not args.falsify:
+        if given:
+            raise ValueError(f"{given[0]} needs --falsify")
+        return None
+
+    def integer(flag: str, text: str | None, default: int, low: int) -> int:
+        if text is None:
+            return default
+        try:
+            value = int(text, 10)
+        except ValueError:
+            value = None
+        if value is None or value < low:
+            raise ValueError(f"{flag}: expected an integer ≥ {low}, got {text!r}")
+        return value
+
+    from .validation.falsify import FalsifyOptions, require_cma
+
+    options = FalsifyOptions(budget=integer("--falsify-budget", args.falsify_budget, 400, 1),
+                             seed=integer("--falsify-seed", args.falsify_seed, 0, 0))
+    try:
+        require_cma()
+    except ImportError as err:
+        raise ValueError(f"--falsify: {err}") from None
+    return options
+
+
+def _falsify(game, worst, validation, options, printer):
+    """(Falsification, its falsify.json record), or None without a certificate."""
+    from .report.falsify import falsify_record
+    from .validation.falsify import falsify
+
+    if worst is None or validation.certificate is None:
+        printer.say("--falsify: no saddle point, so no certificate to falsify")
+        return None
+    printer.say(f"falsifying the certificate: CMA-ES over smooth faults and initial offsets "
+                f"inside the local region, {options.budget} simulations, seed {options.seed}")
+    box = None if game.P0 is None else np.abs(worst.delta)
+    f = falsify(game.problem, worst.k, validation.certificate, delta_box=box,
+                phi_start=worst.phi, delta_start=worst.delta, options=options)
+    printer.say(f"falsification: {f.status}: {f.reason}")
+    return f, falsify_record(f, game.problem)
+
+
+def add_falsify_flags(parser: argparse.ArgumentParser) -> None:
+    """--falsify, --falsify-budget, --falsify-seed (validate only)."""
+    parser.add_argument("--falsify", action="store_true",
+                        help="also search the certificate's local region for a fault that "
+                             "breaks it (CMA-ES in the independent simulator; needs the 'cma' "
+                             "package): falsify.json, falsify.png; exit 1 if it finds one "
+                             "beyond the discretisation allowance")
+    parser.add_argument("--falsify-budget", metavar="N", dest="falsify_budget", default=None,
+                        help="simulations of the search (default 400)")
+    parser.add_argument("--falsify-seed", metavar="S", dest="falsify_seed", default=None,
+                        help="seed of the search (default 0; the same seed, the same search)")
 
 
 def add_validation_flags(parser: argparse.ArgumentParser) -> None:
@@ -246,6 +327,7 @@ def add_validate_parser(sub) -> None:
     v.add_argument("--gain-set", metavar="NAME=K_P1,...,K_In", dest="gain_set",
                    action="append", default=[], help="a gain set as 3n numbers; repeatable")
     add_validation_flags(v)
+    add_falsify_flags(v)
     v.add_argument("--scale-to-worst", metavar="M,...", dest="scale_to_worst", nargs="?",
                    const="1", default=None,
                    help="also run every scenario and Monte Carlo draw scaled to M times the "

@@ -199,9 +199,10 @@ def one_scenario(tmp_path) -> list[str]:
 
 
 def test_validate_command_on_a_saved_result(tuned, tmp_path):
+    """... and --falsify's wiring (one CMA-ES generation; its search: tests/test_falsify.py)."""
     out = tmp_path / "val"
     rc, stdout, err = run_main(["validate", tuned.out / "result.json", "--out", out,
-                                *one_scenario(tmp_path)])
+                                *one_scenario(tmp_path), "--falsify", "--falsify-budget", "4"])
     assert rc in (0, 1), err
     v = json.loads((out / "validation.json").read_text())
     first = json.loads((tuned.out / "validation" / "validation.json").read_text())
@@ -209,6 +210,14 @@ def test_validate_command_on_a_saved_result(tuned, tmp_path):
     assert v["replay"]["J_discrete"] == first["replay"]["J_discrete"]
     assert v["monte_carlo"] is None and "nominal" not in v["gain_sets"]
     assert "validation" in stdout and str(out / "validation.md") in stdout
+    f = json.loads((out / "falsify.json").read_text())
+    assert f["evaluations"] == 4 and v["falsification"]["margin"] == f["margin"]
+    assert (out / "falsify.png").read_bytes()[:8] == PNG_MAGIC
+    assert "## Falsification" in (out / "validation.md").read_text()
+    assert f"falsification: {f['status']} in 4 simulations" in stdout and "best margin" in stdout
+    held = v["status"] in ("held", "held within discretisation")
+    assert rc == (0 if held and f["status"] != "violated" else 1)
+    assert [c["unit"] for c in f["channels"]] == ["rad", "m", "m", "rad/s", "m/s", "m/s"]
 
 
 def test_validate_bad_input(tuned, tmp_path):

@@ -21,6 +21,7 @@ import numpy as np
 
 from .evaluation import FIXED_FILES, build_evaluation
 from .evaluation_plots import plot_replay
+from .falsify import FALSIFY_FILES, write_falsification
 from .outputs import json_ready, write_json, write_tree
 from .validation_md import COMPARED, validation_markdown
 
@@ -186,9 +187,13 @@ def _worse_mc(evaluation_record: Mapping[str, Any], tuned: str) -> list[dict[str
 
 
 def build_validation(tmp: Path, validation: "Validation", record: Mapping[str, Any],
-                     evaluation_record: Mapping[str, Any], problem: "Problem") -> None:
-    """Write validation.json, validation.md, replay.png and the evaluation's files into ``tmp``."""
+                     evaluation_record: Mapping[str, Any], problem: "Problem",
+                     falsification=None) -> None:
+    """Write validation.json, validation.md, replay.png and the evaluation's files into ``tmp``
+    (and falsify.json, falsify.png for ``falsification`` = (Falsification, its record))."""
     build_evaluation(tmp, validation.evaluation, evaluation_record, problem)
+    if falsification is not None:
+        write_falsification(tmp, *falsification, problem)
     write_json(tmp / "validation.json", record)
     if validation.replay is not None:
         plot_replay(validation.replay, tmp / "replay.png",
@@ -200,10 +205,11 @@ def build_validation(tmp: Path, validation: "Validation", record: Mapping[str, A
 
 def write_validation(out_dir: str | os.PathLike, validation: "Validation",
                      record: Mapping[str, Any], evaluation_record: Mapping[str, Any],
-                     problem: "Problem") -> list[Path]:
+                     problem: "Problem", falsification=None) -> list[Path]:
     """Write every file into ``out_dir``, all or none (see :func:`.outputs.write_tree`)."""
     out = Path(out_dir)
     old = tuple(p.name for p in out.glob("responses_*.png")) if out.is_dir() else ()
     return write_tree(out, lambda tmp: build_validation(tmp, validation, record,
-                                                        evaluation_record, problem),
-                      stale=VALIDATION_FILES + FIXED_FILES + old)
+                                                        evaluation_record, problem,
+                                                        falsification),
+                      stale=VALIDATION_FILES + FALSIFY_FILES + FIXED_FILES + old)

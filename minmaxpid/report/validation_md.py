@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from .evaluation_md import best_marks
+from .falsify import falsify_section
 from .synthesis_md import fmt, md_table
 
 __all__ = ["COMPARED", "scaled_sentence", "validation_markdown"]
@@ -320,6 +321,7 @@ def validation_markdown(r: Mapping[str, Any], ev: Mapping[str, Any]) -> str:
     for part in (_certificate(r), _class_tables(r, ev), _monte_carlo(r, ev), _worse(r, ev),
                  _replay(r), _ray(r), _scaled(r), _violations(r), _baselines(r, ev)):
         lines += part
+    lines += falsify_section(r)
     lines += ["## Files", "", "validation.json (everything above, per Monte Carlo draw too), "
               "evaluation.md and evaluation.json (every metric of every gain set), the response "
               "figures responses_*.png, montecarlo*.png" + (", replay.png" if r["replay"] else "")
