@@ -170,6 +170,13 @@ def run_validation(game, worst, cfg, *, scenarios=None, samples=None, seed=None,
                                nominal=nominal_info, version=_version(),
                                timing={"total_s": time.perf_counter() - t0})
     printer.say(f"validation: {validation.status}: {validation.reason}")
+    rep = record.get("replay")
+    if rep is not None and rep.get("J_gap_relative") is not None:
+        printer.say(f"worst case replayed (φ* held per step): J = {rep['J_continuous']:.6g} "
+                    f"against the game's {rep['J_discrete']:.6g} "
+                    f"({100 * rep['J_gap_relative']:.3g} %), largest state error "
+                    f"{rep['state_error']:.3g} ({rep['state_error_relative']:.2g} of the state's "
+                    f"scale {rep['state_scale']:.3g})")
     return validation, record, ev_record
 
 
@@ -180,8 +187,9 @@ def validation_summary(record: dict, folder: str) -> dict:
             "report": f"{folder}/validation.md", "data": f"{folder}/validation.json",
             "worse": len(record["worse"]) + len(record["worse_monte_carlo"]),
             "replay": None if record["replay"] is None else {
-                k: record["replay"][k] for k in ("J_discrete", "J_continuous", "z2_gap",
-                                                 "state_error")},
+                k: record["replay"].get(k) for k in ("J_discrete", "J_continuous", "z2_gap",
+                                                     "J_gap_relative", "state_error",
+                                                     "state_error_relative")},
             "allowance": None if cert is None else cert["allowance"],
             "seconds": record["timing"]["seconds"]}
 

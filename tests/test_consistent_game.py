@@ -87,8 +87,9 @@ def test_consistency_order_under_held_jumping_faults():
     for preset in ("robust", "paper"):
         errors, state_errors = [], []
         for N in sizes:
-            g = paper_robust(t_f, int(N))
-            p = Game.from_preset(g.problem, preset).problem if preset == "paper" else g.problem
+            base = mmp.load_problem(EXAMPLES / "paper.toml").replace(
+                horizon=mmp.Horizon(t_f, int(N)))
+            p = Game.from_preset(base, preset).problem
             phi = _held_on_knots(int(N), t_f, values)
             r = replay(p, DAMPED, delta, phi, mu=1.0,
                        options=SimulatorOptions(rtol=1e-13, atol=1e-15))

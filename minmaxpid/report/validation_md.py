@@ -174,15 +174,27 @@ def _replay(r: Mapping[str, Any]) -> list[str]:
             f"The game's worst case (x̄0 + δ*, φ* {p['interpolation']} on each step) simulated "
             f"by the independent integrator. The states differ by at most "
             f"{_num(p['state_error'])} (at t = {_num(p['state_error_t'])} s) and by "
-            f"{_num(p['final_error'])} at t_f; the certificate's margin on it is "
-            f"{_margin_cell(p['margin'])}.", "",
+            f"{_num(p['final_error'])} at t_f"
+            + (f" ({_num(p['state_error_relative'])} of the state's scale "
+               f"{_num(p['state_scale'])}); J differs by "
+               f"{fmt(100 * p['J_gap_relative'], '.3g')} %" if "state_error_relative" in p else "")
+            + f"; the certificate's margin on it is {_margin_cell(p['margin'])}.", "",
             md_table(["quantity", "discrete (the game)", "continuous (replay)", "gap"], rows), "",
-            "Why they differ (docs/validation.md): the left-rectangle sum (55) is first order; "
-            "and φ* is not a smooth signal — it uses the three RK4 start-up steps and the grid's "
-            "Nyquist frequency, where AB4, which extrapolates f across the jumps of a held φ, is "
-            "not a faithful model of any continuous fault. For smooth faults the two agree to "
-            "4th order in N (tests/test_validation.py).", "", "![Worst case replayed](replay.png)",
-            ""]
+            _why_they_differ(r), "", "![Worst case replayed](replay.png)", ""]
+
+
+def _why_they_differ(r: Mapping[str, Any]) -> str:
+    scheme, quadrature = r.get("scheme"), r.get("quadrature")
+    if scheme == "rk4" and quadrature == "rk4":
+        return ("The game is RK4 with φ held on each step and the cost integrated on the RK4 "
+                "stages: a 4th-order discretisation of the continuous loop for every held fault, "
+                "jumps included (tests/test_consistent_game.py), so what is left is the grid's "
+                "truncation error (docs/validation.md).")
+    return ("Why they differ (docs/validation.md): the left-rectangle sum (55) is first order; "
+            "and on AB4 φ* need not be a smooth signal — it can use the three RK4 start-up steps "
+            "and the grid's Nyquist frequency, where AB4, which extrapolates f across the jumps "
+            "of a held φ, is not a faithful model of any continuous fault. For smooth faults the "
+            "two agree to 4th order in N (tests/test_validation.py).")
 
 
 def _ray(r: Mapping[str, Any]) -> list[str]:
