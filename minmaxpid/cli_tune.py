@@ -47,7 +47,7 @@ def _tune(problem, preset: str, config: str, printer: ProgressPrinter):
     result = synthesize(problem, preset, progress=printer)
     synthesis_s = time.perf_counter() - t0
     mu = "n/a" if result.mu is None else f"{result.mu:.6g}"
-    printer.say(f"synthesis: {result.status} (μ = {mu}, "
+    printer.say(f"synthesis: {result.status_line} (μ = {mu}, "
                 f"{len(result.trials)} μ trials, {synthesis_s:.1f} s): {result.reason}")
     t0 = time.perf_counter()
     trajectories = responses(result)
@@ -64,7 +64,8 @@ def _tune_paragraph(record: dict, out_dir: Path) -> str:
     mu = "n/a" if record["mu"] is None else f"{record['mu']:.6g}"
     J = "n/a" if record["J"] is None else f"{record['J']:.6g}"
     return (f"{record['problem']['robot']['model']}, {record['preset']} preset: status "
-            f"{record['status']} ({record['reason']}); μ = {mu}, J* = {J}; {gains}. "
+            f"{record.get('status_line') or record['status']} ({record['reason']}); μ = {mu}, "
+            f"J* = {J}; {gains}. "
             f"Results in {out_dir}/.")
 
 

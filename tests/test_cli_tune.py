@@ -322,7 +322,7 @@ def test_trajectory_files(tuned):
 def test_report_md(tuned):
     text = (tuned.out / "report.md").read_text()
     r = tuned.result
-    assert f"**Status: {r['status']}.**" in text
+    assert f"**Status: {r['status_line']}.**" in text and r["status_line"].startswith(r["status"])
     for needle in ("## What was solved", "## Result", "## μ-bisection", "## Newton iterations",
                    "## Initial gains: Proposition 1", "## Responses", "(positions.png)",
                    "(faults.png)", "P0 (on δ)", "0.0001·I", f"{r['mu']:.6g}"):
@@ -349,6 +349,31 @@ def test_converged_exits_0(tuned, tmp_path, monkeypatch):
                                                 "K_I": [7, 8, 9]}
     text = (tmp_path / "ok" / "report.md").read_text()
     assert "**Status: converged.**" in text and "descended the concavity threshold" in text
+
+
+def test_a_gain_at_its_bound_is_in_the_status(tuned, tmp_path, monkeypatch):
+    """K_I1 held at its floor 1e-3·K_I1(0) (integral action removed): status "converged", and
+    the status line, result.json and report.md say which gain sits at which bound."""
+    s = tuned.synthesis.saddle
+    k0 = np.asarray(tuned.synthesis.game.problem.k0)
+    k = np.array(s.k, dtype=np.float64)
+    k[6] = 1e-3 * k0[6]  # k = [K_P; K_D; K_I], n = 3: index 6 is K_I1
+    saddle = dataclasses.replace(passing(s, active_bounds=[6], gain_bounds=[1e-3, 1e3]), k=k)
+    stand_in(monkeypatch, tuned.synthesis, status="converged", saddle=saddle)
+    no_comparison(monkeypatch)  # (the figures only)
+    rc, stdout, err = run_main(["tune", tuned.config, "--out", tmp_path / "b", *QUICK])
+    assert rc == 0, err  # still converged: the checks hold for the free gains
+    line = "converged — K_I1 at its lower bound (1e-3 × initial: integral action removed)"
+    r = json.loads((tmp_path / "b" / "result.json").read_text())
+    assert r["status"] == "converged" and r["status_line"] == line
+    assert r["at_bounds"] == [{"gain": "K_I1", "index": 6, "value": k[6], "bound": "lower",
+                               "limit": pytest.approx(1e-3 * 50.0, rel=1e-15), "factor": 1e-3,
+                               "meaning": "integral action removed"}]  # K_I1(0) = 50, eq. (98)
+    assert f"status {line}" in stdout and f"synthesis: {line}" in err
+    text = (tmp_path / "b" / "report.md").read_text()
+    assert f"**Status: {line}.**" in text
+    assert "**K_I1 = 0.05** at its lower bound 0.05 (1e-3 × initial): integral action removed" \
+        in text
 
 
 def test_progress_printer_lines(capsys):

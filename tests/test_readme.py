@@ -17,7 +17,14 @@ def test_readme_python_example_runs(capsys):
     result = namespace["result"]
     assert result.status in ("converged", "not a minimum in k"), result.reason
     assert result.mu > 0 and result.gains.shape == (3,)
-    assert str(result.status) in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert str(result.status) in out and result.status_line in out
+    # Each gain the solver holds at a bound is named in the status line (K_P1, K_D1, K_I1).
+    names = ["K_P1", "K_D1", "K_I1"]
+    assert [b["gain"] for b in result.at_bounds] == \
+        [names[j] for j in sorted(result.saddle.checks["active_bounds"])]
+    assert all(f"{b['gain']} at its {b['bound']} bound" in result.status_line
+               for b in result.at_bounds)
     judged = namespace["judged"]
     assert judged.monte_carlo.samples == 8 and set(judged.metrics["bias p1"]) == {"initial", "tuned"}
     # Judged with the game's weights (R = 1e-4·I), as the example says, and its comment holds:

@@ -177,7 +177,8 @@ def paper_markdown(rows: list[dict], records: Mapping[str, Mapping[str, Any]],
              f"{fmt(p['t_f'], 'g')} s, N = {p['N']} (τ = {fmt(p['tau'] * 1e3, '.4g')} ms, "
              f"{p['scheme']}), F_p = F_v = I; both presets from the initial gains (98). "
              f"Total time {total_s:.4g} s.", ""]
-    run_rows = [[f"[`{name}`]({name}/report.md)", r["status"], fmt(r["mu"]), fmt(r["J"]),
+    run_rows = [[f"[`{name}`]({name}/report.md)", r.get("status_line") or r["status"],
+                 fmt(r["mu"]), fmt(r["J"]),
                  _short(r["reason"])] for name, r in sorted(records.items(),
                                                     key=lambda item: PRESET_ORDER.index(item[0]))]
     lines += ["## Runs", "", md_table(["preset", "status", "μ", "J*", "reason"], run_rows), ""]

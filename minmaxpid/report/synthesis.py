@@ -6,7 +6,8 @@
 
 Files (:data:`TUNE_FILES`; those of the tuned gains only when the synthesis found a saddle):
 
-    result.json               status, μ*, γ*, gains, J*, checks, worst case, bisection, Newton
+    result.json               status, status_line and at_bounds (gains held at a bound,
+                              named K_P1..K_In), μ*, γ*, gains, J*, checks, worst case, bisection, Newton
                               history, initial gains, problem, timing (plain JSON, null for NaN)
     report.md                 the same in words and tables (:mod:`.synthesis_md`)
     trajectory_initial.csv    φ = 0 response with the initial gains (columns as ``simulate``)
@@ -191,6 +192,10 @@ def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Traject
     timing = {"total_s": synthesis.seconds, "synthesis_s": synthesis.seconds, **(timing or {})}
     return {
         "status": synthesis.status,
+        # The status with the gains held at a bound, e.g. "converged — K_I1 at its lower bound
+        # (1e-3 × initial: integral action removed)" (minmaxpid.synthesis.bounds).
+        "status_line": synthesis.status_line,
+        "at_bounds": synthesis.at_bounds,
         "reason": synthesis.reason,
         "converged": synthesis.status == "converged",
         "preset": synthesis.preset,

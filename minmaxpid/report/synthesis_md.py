@@ -120,6 +120,7 @@ def _result(r: Mapping[str, Any]) -> list[str]:
     rows = [[j + 1] + [f"{fmt(g0[key][j], '.6g')} → **{fmt(g[key][j], '.6g')}**"
                        for key in ("K_P", "K_D", "K_I")] for j in range(len(g["K_P"]))]
     lines += ["Gains, initial → tuned:", "", md_table(["joint", "K_P", "K_D", "K_I"], rows), ""]
+    lines += _at_bounds(r.get("at_bounds") or [])
     tol = r["problem"]["solver"]["newton_tol"]
     rows = []
     for key, what, criterion in CHECKS:
@@ -145,6 +146,19 @@ def _result(r: Mapping[str, Any]) -> list[str]:
                   f"{', '.join(fmt(100 * c, '.2g') + ' %' for c in hf['by_channel'])}); a worst "
                   f"case that belongs to the robot, not to the grid, keeps this below 1 %.", ""]
     return lines
+
+
+def _at_bounds(at_bounds: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The gains held at a bound, in words (empty when none is)."""
+    if not at_bounds:
+        return []
+    from ..synthesis.bounds import factor_text  # (JAX is loaded by then: a tune record)
+
+    items = [f"- **{b['gain']} = {fmt(b['value'], '.6g')}** at its {b['bound']} bound "
+             f"{fmt(b['limit'], '.6g')} ({factor_text(b['factor'])} × initial): {b['meaning']}."
+             for b in at_bounds]
+    return ["Gains held at a bound (the gradient pushes them further; the stationarity and "
+            "minimum checks below apply to the other gains only):", "", *items, ""]
 
 
 def _bisection(r: Mapping[str, Any]) -> list[str]:
@@ -255,7 +269,8 @@ def tune_markdown(record: Mapping[str, Any]) -> str:
     rob = record["problem"]["robot"]["model"]
     words = STATUS_WORDS.get(record["status"], "")
     lines = [f"# Min–max PID tuning: {rob}, `{record['preset']}` preset", "",
-             f"**Status: {record['status']}.** {words}", "", f"Reason: {record['reason']}", "",
+             f"**Status: {record.get('status_line') or record['status']}.** {words}", "",
+             f"Reason: {record['reason']}", "",
              f"μ = {fmt(record['mu'])}, γ = {fmt(record['gamma'])}, J* = {fmt(record['J'])}; "
              f"total time {fmt(record['timing']['total_s'], '.4g')} s.", ""]
     for part in (_solved, _result, _validation, _bisection, _newton, _proposition1, _responses,

@@ -36,6 +36,8 @@ import numpy as np
 
 from .._jax import jnp
 from . import riccati
+from .bounds import DEFAULT_CEILING, DEFAULT_FLOOR, gains_at_bounds
+from .bounds import status_line as _status_line
 from .game import Game
 from .initialise import descend_threshold
 from .proposition1 import check_proposition1
@@ -92,6 +94,23 @@ class Synthesis:
     def gains(self) -> np.ndarray | None:
         """k* = [K_P; K_D; K_I] at μ_u, [3n]."""
         return None if self.saddle is None else self.saddle.k
+
+    @property
+    def at_bounds(self) -> list[dict]:
+        """The tuned gains held at a bound (:func:`.bounds.gains_at_bounds`: gain "K_I1",
+        value, bound "lower"/"upper", limit, meaning); [] without a saddle point."""
+        if self.saddle is None:
+            return []
+        c = self.saddle.checks
+        floor, ceiling = c.get("gain_bounds") or (DEFAULT_FLOOR, DEFAULT_CEILING)
+        return gains_at_bounds(self.saddle.k, self.game.problem.k0, c.get("active_bounds", ()),
+                               floor, ceiling)
+
+    @property
+    def status_line(self) -> str:
+        """The status and the gains at a bound, e.g. "converged — K_I1 at its lower bound
+        (1e-3 × initial: integral action removed)"."""
+        return _status_line(self.status, self.at_bounds)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -295,6 +295,7 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
                                           "grad_inf_phi", "min_pivot", "stage0_max_eig",
                                           "min_eig_reduced_hessian")}
         checks["active_bounds"] = c.get("active_bounds", [])
+        checks["gain_bounds"] = [options.gain_floor, options.gain_ceiling]  # × k0, see bounds.py
         checks["max_abs_eig_reduced_hessian"] = c.get("max_abs_eig_reduced_hessian")
         checks["lm_floor"] = LM_FLOOR
         return Saddle(status, reason, float(mu), np.asarray(pt.k), np.asarray(pt.delta),
