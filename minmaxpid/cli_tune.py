@@ -21,16 +21,20 @@ def _check_preset(preset: str) -> str:
     return preset
 
 
-def _load_checked(config, args):
-    """The problem file with --N/--t-f applied and the initial gains' step checked."""
+def _load_checked(config, args, presets):
+    """The problem file with --N/--t-f applied and the initial gains' step checked on each
+    preset's own discretisation (the robust game is RK4, the paper preset AB4)."""
     from .config import load_problem
+    from .synthesis import Game
 
     problem = _apply_horizon_overrides(load_problem(config), args)
     h = problem.horizon
-    try:
-        problem.check_stability()
-    except ValueError as err:  # UnstableStepError: say which file and horizon it was
-        raise type(err)(f"{config} (t_f = {h.t_f:g} s, N = {h.N}): {err}") from None
+    for preset in presets:
+        try:
+            Game.from_preset(problem, preset).problem.check_stability()
+        except ValueError as err:  # UnstableStepError: say which file, horizon and preset
+            raise type(err)(f"{config} (t_f = {h.t_f:g} s, N = {h.N}, preset {preset}): "
+                            f"{err}") from None
     return problem
 
 
@@ -119,7 +123,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         raise NotADirectoryError(f"--out {out_dir}: exists and is not a directory")
     from .report.outputs import write_tree
 
-    problem = _load_checked(args.config, args)
+    problem = _load_checked(args.config, args, (preset,))
     printer = ProgressPrinter()
     result, trajectories, record = _tune(problem, preset, str(args.config), printer)
     validated = _validate_after(result, args.config, args, printer)
@@ -146,7 +150,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from .report.outputs import write_tree
 
     config = cli.paper_config()  # looked up at run time: tests point it elsewhere
-    problem = _load_checked(config, args)
+    problem = _load_checked(config, args, ("robust", "paper"))
     runs = {}
     for preset in ("robust", "paper"):
         t0 = time.perf_counter()

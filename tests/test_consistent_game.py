@@ -118,13 +118,15 @@ def small_rk4_game():
     return game, args, 30.0
 
 
-def test_stage_derivatives_match_autodiff(small_rk4_game):
-    """Step map and L_i = c_i − τμ‖φ_i‖² with their w-derivatives vs jax.jacfwd / jax.hessian."""
+@pytest.mark.parametrize("method", ["structured", "generic"])
+def test_stage_derivatives_match_autodiff(small_rk4_game, method):
+    """Step map and L_i = c_i − τμ‖φ_i‖² with their w-derivatives vs jax.jacfwd / jax.hessian:
+    the chain rule through the RK4 stages ("structured") and the whole-step lift ("generic")."""
     game, (scheme, weights, x0, _, k, delta, phi), mu = small_rk4_game
     loop, N = scheme.loop, phi.shape[0]
     n_x, n_k = loop.n_x, loop.n_k
     s = rollout(scheme, x0 + delta, k, phi)
-    d = stage_derivatives(scheme, weights, s, k, phi, mu)
+    d = stage_derivatives(scheme, weights, s, k, phi, mu, method)
 
     def step_cost(w):
         x, kk, p = w[:n_x], w[n_x:n_x + n_k], w[n_x + n_k:]

@@ -73,6 +73,8 @@ def _cost_rows(scheme, weights, mu, x, k, phi):
     """[τF] (rectangle, eq. 56) or [S; −μ‖φ‖²] ("ab4", weighted by w_i in stage_derivatives)."""
     if scheme.quadrature == "rectangle":
         return (scheme.tau * stage_cost(scheme.loop, weights, x, k, phi, mu))[None]
+    if scheme.quadrature == "rk4":  # S at one RK4 stage point (combined in _rk4_chain)
+        return state_cost(scheme.loop, weights, x, k, phi)[None]
     return jnp.stack([state_cost(scheme.loop, weights, x, k, phi), -mu * (phi @ phi)])
 
 
@@ -145,7 +147,7 @@ def stage_derivatives(scheme, weights, s, k, phi, mu, method: str = "structured"
     n_x, n_k = loop.n_x, loop.n_k
     N = phi.shape[0]
     if scheme.quadrature == "rk4":
-        return _rk4_consistent(scheme, weights, s, k, phi, mu)
+        return _rk4_consistent(scheme, weights, s, k, phi, mu, method)
     z = jnp.concatenate([scheme.state(s[:N]), jnp.broadcast_to(k, (N, n_k)), phi], axis=1)
     local = _local_generic if method == "generic" else _local_structured
     val, jac, hess = jax.vmap(partial(local, scheme, weights, mu))(z)
@@ -173,10 +175,58 @@ def stage_derivatives(scheme, weights, s, k, phi, mu, method: str = "structured"
                             L=L, L_z=L_z, L_zz=L_zz, full_z=full_z, full_zz=full_zz)
 
 
-def _rk4_consistent(scheme, weights, s, k, phi, mu) -> StageDerivatives:
+def _rk4_chain(scheme, weights, mu, w):
+    """[x_{i+1}; L_i] at w = (x, k, φ) with exact Jacobian and Hessian in w, by the chain rule
+    through the four RK4 stages: Z_j = (X_j, k, φ), F_j = f(Z_j), S_j = S(Z_j),
+
+        X_1 = x,  X_{j+1} = x + c_j τ F_j (c = ½, ½, 1),
+        x_{i+1} = x + τ/6 (F_1 + 2F_2 + 2F_3 + F_4),  L_i = τ/6 (S_1 + 2S_2 + 2S_3 + S_4) − τμ‖φ‖²,
+
+    with (F_j, S_j) and their z-derivatives from ``_local_structured`` (the robot lifted over
+    y = (q̂, q̇, u) only) and  d(F∘Z)/dw = F_z Z_w,  d²(F∘Z)/dw² = Z_wᵀ F_zz Z_w + F_z·Z_ww,
+    where Z_ww is nonzero in the X rows only. Exact (no truncation), and about 6× fewer robot
+    evaluations than lifting the whole step over all pairs of w (``method="generic"``).
+    """
+    loop = scheme.loop
+    n_x = loop.n_x
+    n_w = w.shape[0]
+    tau = scheme.tau
+    x, rest = w[:n_x], w[n_x:]
+    X, X_w, X_ww = x, jnp.eye(n_x, n_w), jnp.zeros((n_x, n_w, n_w))
+    b = (1.0, 2.0, 2.0, 1.0)
+    c = (0.5, 0.5, 1.0)
+    acc, acc_w, acc_ww = jnp.zeros(n_x + 1), jnp.zeros((n_x + 1, n_w)), jnp.zeros((n_x + 1, n_w, n_w))
+    for j in range(4):
+        val, jac, hess = _local_structured(scheme, weights, mu, jnp.concatenate([X, rest]))
+        Z_w = jnp.concatenate([X_w, jnp.eye(n_w - n_x, n_w, k=n_x)])
+        G_w = jac @ Z_w
+        # Z_wᵀ F_zz Z_w as two products (a three-operand einsum may not be contracted pairwise)
+        G_ww = (jnp.einsum("pa,cpb->cab", Z_w, jnp.einsum("cpq,qb->cpb", hess, Z_w))
+                + jnp.einsum("cp,pab->cab", jac[:, :n_x], X_ww))
+        acc, acc_w, acc_ww = acc + b[j] * val, acc_w + b[j] * G_w, acc_ww + b[j] * G_ww
+        if j < 3:  # the next stage point X_{j+1} = x + c_j τ F_j
+            X = x + c[j] * tau * val[:n_x]
+            X_w = jnp.eye(n_x, n_w) + c[j] * tau * G_w[:n_x]
+            X_ww = c[j] * tau * G_ww[:n_x]
+    out = (tau / 6.0) * acc
+    out_w = (tau / 6.0) * acc_w
+    out_ww = (tau / 6.0) * acc_ww
+    out = out.at[:n_x].add(x)
+    out_w = out_w.at[:n_x].add(jnp.eye(n_x, n_w))
+    phi = w[n_x + loop.n_k:]  # the fault term, exact for held φ: −τμ‖φ‖²
+    i_phi = n_w - phi.shape[0]
+    out = out.at[n_x].add(-tau * mu * (phi @ phi))
+    out_w = out_w.at[n_x, i_phi:].add(-2.0 * tau * mu * phi)
+    out_ww = out_ww.at[n_x, i_phi:, i_phi:].add(-2.0 * tau * mu * jnp.eye(phi.shape[0]))
+    return out, out_w, out_ww
+
+
+def _rk4_consistent(scheme, weights, s, k, phi, mu, method: str = "structured") -> StageDerivatives:
     """Stage derivatives of the RK4 game with the cost on the RK4 stages (quadrature "rk4").
 
-    One hyper-dual lift per stage of w ↦ [x_{i+1}(w); c_i(w) − τμ‖φ_i‖²] over all pairs of w.
+    Per stage, w ↦ [x_{i+1}(w); c_i(w) − τμ‖φ_i‖²] with its exact Jacobian and Hessian in w:
+    by the chain rule through the RK4 stages (``_rk4_chain``, default) or by one hyper-dual
+    lift of the whole step over all pairs of w ("generic"; the same numbers, the test oracle).
     The ``f`` fields (unused for RK4) are returned empty.
     """
     loop = scheme.loop
@@ -190,7 +240,10 @@ def _rk4_consistent(scheme, weights, s, k, phi, mu) -> StageDerivatives:
         return jnp.concatenate([x_next, (c - scheme.tau * mu * (ph @ ph))[None]])
 
     w = jnp.concatenate([s[:N], jnp.broadcast_to(k, (N, n_k)), phi], axis=1)
-    val, jac, hess = jax.vmap(lambda wi: jacobian_hessian(step_and_cost, wi))(w)
+    if method == "generic":
+        val, jac, hess = jax.vmap(lambda wi: jacobian_hessian(step_and_cost, wi))(w)
+    else:
+        val, jac, hess = jax.vmap(partial(_rk4_chain, scheme, weights, mu))(w)
     n_w = w.shape[1]
     empty = jnp.zeros((N, n_x, 0))
     return StageDerivatives(f=jnp.zeros((N, n_x)), f_z=empty, f_zz=jnp.zeros((N, n_x, 0, 0)),
