@@ -24,6 +24,8 @@ import minmaxpid.synthesis as synthesis_module
 import minmaxpid.synthesis.nominal as nominal_module
 from minmaxpid.cli import main
 from minmaxpid.config import load_problem
+from minmaxpid.discretize import Trajectory
+from minmaxpid.metrics import cost_terms
 from minmaxpid.problem import Horizon
 from minmaxpid.report.synthesis import TUNE_FILES
 from minmaxpid.synthesis import Game, SynthesisOptions
@@ -292,13 +294,16 @@ def test_J_is_reproduced_from_the_files(tuned):
     p = game.problem
     J = float(game_objective(p.scheme, p.weights, p.x0, game.P0, k, delta, phi, r["mu"]))
     assert J == pytest.approx(r["J"], rel=1e-9)
-    # And from the trajectory alone: τΣ(‖q̂‖² + 10⁻⁴‖u‖²) − μ(τΣ‖φ‖² + ‖δ‖²), P0 = I.
+    # And from the states in the file: the running cost on the RK4 stages of each step from
+    # the written x_i (the robust game's quadrature) − μ(τΣ‖φ‖² + ‖δ‖²), P0 = I.
     n, tau = 3, data[1, 0] - data[0, 0]
-    q_hat = data[:-1, 1:1 + n] - p.task.qd
-    u = data[:-1, header.index("u1"):header.index("u1") + n]
-    J_csv = tau * (np.sum(q_hat ** 2) + 1e-4 * np.sum(u ** 2) - r["mu"] * np.sum(phi ** 2)) \
-        - r["mu"] * delta @ delta
-    assert J_csv == pytest.approx(r["J"], rel=1e-9)
+    x = np.concatenate([data[:, 1:1 + n] - p.task.qd, data[:, 1 + n:1 + 3 * n]], axis=1)
+    traj = Trajectory(t=data[:, 0], x=x, u=x[:, :n], tau=x[:, :n], phi=phi, q_d=p.task.qd,
+                      scheme="rk4", k=k)
+    terms = cost_terms(traj, p.weights, "rk4", p.scheme)
+    J_csv = terms["position"] + terms["control"] - r["mu"] * (tau * np.sum(phi ** 2)
+                                                              + delta @ delta)
+    assert J_csv == pytest.approx(r["J"], rel=1e-8)
     assert r["worst_case"]["J_from_trajectory"] == pytest.approx(r["J"], rel=1e-9)
     # The φ = 0 part: eq. (55) of the tuned gains with the preset's weights.
     assert r["responses"]["tuned"]["J"] == pytest.approx(p.objective(k), rel=1e-10)
@@ -315,7 +320,7 @@ def test_trajectory_files(tuned):
         assert header[:4] == ["t", "q1", "q2", "q3"] and data.shape == (401, 16)
         np.testing.assert_array_equal(data[0, 1:4], 0.0)
     _, initial = read_csv(tuned.out / "trajectory_initial.csv")
-    expected = short_problem().simulate()
+    expected = Game.from_preset(short_problem(), "robust").problem.simulate()  # the game's RK4
     np.testing.assert_allclose(initial[:, 1:4], expected.q, rtol=1e-12, atol=1e-14)
 
 
