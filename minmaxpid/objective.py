@@ -109,8 +109,11 @@ def state_cost(loop, weights: Weights, x, k, phi):
 
     Args: x [3n], k [3n], phi [n_phi] (φ enters through u, eq. 13).
     """
-    q_hat = x[: loop.n]
-    u = loop.pid(x, k, phi)
+    return state_cost_of(weights, x[: loop.n], loop.pid(x, k, phi))
+
+
+def state_cost_of(weights: Weights, q_hat, u):
+    """S = q̂ᵀQq̂ + uᵀRu from the tracking error q̂ [n] and the PID torque u [n] (scalar)."""
     Q = jnp.asarray(weights.Q)
     R = jnp.asarray(weights.R)
     return q_hat @ (Q @ q_hat) + u @ (R @ u)

@@ -534,7 +534,8 @@ def test_bad_preset(tmp_path):
 def test_bad_config_and_step(tmp_path):
     rc, _, err = run_main(["tune", tmp_path / "nope.toml", "--out", tmp_path / "o"])
     assert rc == 2 and "config file not found" in one_error_line(err)
-    rc, _, err = run_main(["tune", PAPER, "--out", tmp_path / "o", "--N", "500"])
+    rc, _, err = run_main(["tune", PAPER, "--out", tmp_path / "o", "--N", "500",
+                           "--preset", "paper"])
     assert rc == 2 and "AB4 stability region" in one_error_line(err)
     rc, _, err = run_main(["paper", "--out", tmp_path / "o", "--N", "2"])
     assert rc == 2 and "--N 2" in one_error_line(err)

@@ -15,6 +15,7 @@ from helpers import EXAMPLES, joint_game
 import minmaxpid as mmp
 from minmaxpid._jax import jax, jnp
 from minmaxpid.config import ConfigError, problem_from_dict
+from minmaxpid.derivatives.rk4_adjoint import rk4_contracted_hessians, rk4_jacobians
 from minmaxpid.derivatives.stage import stage_derivatives
 from minmaxpid.discretize import rollout
 from minmaxpid.evaluation.simulator import SimulatorOptions
@@ -118,15 +119,22 @@ def small_rk4_game():
     return game, args, 30.0
 
 
-@pytest.mark.parametrize("method", ["structured", "generic"])
+@pytest.mark.parametrize("method", ["structured", "generic", "adjoint"])
 def test_stage_derivatives_match_autodiff(small_rk4_game, method):
     """Step map and L_i = c_i − τμ‖φ_i‖² with their w-derivatives vs jax.jacfwd / jax.hessian:
-    the chain rule through the RK4 stages ("structured") and the whole-step lift ("generic")."""
+    the chain rule through the RK4 stages ("structured"), the whole-step lift ("generic"), and
+    the sweep's forward Jacobians with the second-order adjoint's λ-contracted Hessian
+    λ_{i+1}ᵀ∇²x_{i+1} + ∇²L_i ("adjoint", derivatives/rk4_adjoint.py) for a random λ."""
     game, (scheme, weights, x0, _, k, delta, phi), mu = small_rk4_game
     loop, N = scheme.loop, phi.shape[0]
     n_x, n_k = loop.n_x, loop.n_k
     s = rollout(scheme, x0 + delta, k, phi)
-    d = stage_derivatives(scheme, weights, s, k, phi, mu, method)
+    lam = jnp.asarray(np.random.default_rng(5).standard_normal((N, n_x)))
+    if method == "adjoint":
+        L_a, L_w_a, A_a, cache = rk4_jacobians(scheme, weights, s, k, phi, mu)
+        H_a = rk4_contracted_hessians(scheme, cache, lam, mu)
+    else:
+        d = stage_derivatives(scheme, weights, s, k, phi, mu, method)
 
     def step_cost(w):
         x, kk, p = w[:n_x], w[n_x:n_x + n_k], w[n_x + n_k:]
@@ -136,8 +144,13 @@ def test_stage_derivatives_match_autodiff(small_rk4_game, method):
     oracle = jax.jit(lambda w: (step_cost(w), jax.jacfwd(step_cost)(w), jax.hessian(step_cost)(w)))
     for i in (0, 1, N // 2, N - 1):
         (x1, L), (A, L_w), (A_ww, L_ww) = oracle(jnp.concatenate([s[i], k, phi[i]]))
-        for ours, ref in ((d.L[i], L), (d.L_z[i], L_w), (d.L_zz[i], L_ww),
-                          (d.full_z[i], A), (d.full_zz[i], A_ww)):
+        if method == "adjoint":
+            pairs = ((L_a[i], L), (L_w_a[i], L_w), (A_a[i], A),
+                     (H_a[i], jnp.einsum("a,abc->bc", lam[i], A_ww) + L_ww))
+        else:
+            pairs = ((d.L[i], L), (d.L_z[i], L_w), (d.L_zz[i], L_ww),
+                     (d.full_z[i], A), (d.full_zz[i], A_ww))
+        for ours, ref in pairs:
             scale = max(1.0, float(np.abs(ref).max()))
             np.testing.assert_allclose(ours, ref, rtol=0, atol=1e-12 * scale)
         np.testing.assert_allclose(s[i + 1], x1, rtol=1e-14, atol=1e-15)

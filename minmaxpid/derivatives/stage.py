@@ -33,7 +33,7 @@ from typing import NamedTuple
 
 from .._jax import jax, jnp
 from ..discretize.ab4 import AB4, AB4_WEIGHTS, quadrature_weights
-from ..objective import stage_cost, state_cost
+from ..objective import stage_cost, state_cost, state_cost_of
 from ..loop.spd_solve import spd_solve
 from .directions import jacobian_hessian
 
@@ -89,45 +89,69 @@ def _local_generic(scheme, weights, mu, z):
     return jacobian_hessian(local, z)
 
 
+def _phi_term(loop, mu, z):
+    """P = −μ‖φ‖² at z with its gradient [n_z] and Hessian [n_z, n_z] (exact, by hand)."""
+    n_z = z.shape[0]
+    i_phi = n_z - loop.n_phi
+    phi = z[i_phi:]
+    P_z = jnp.zeros(n_z).at[i_phi:].set(-2.0 * mu * phi)
+    P_zz = jnp.zeros((n_z, n_z)).at[i_phi:, i_phi:].set(-2.0 * mu * jnp.eye(loop.n_phi))
+    return -mu * (phi @ phi), P_z, P_zz
+
+
 def _local_structured(scheme, weights, mu, z):
     """The same as ``_local_generic``, with the robot's nonlinearity differentiated alone.
 
-    f = [q̇; a(y); q̂ + F_p φ_p] with a(y) = M(q)⁻¹(u − C(q, q̇)q̇) of y = (q̂, q̇, u) [3n], and
-    u(z) (eq. 13) and L(z) cheap polynomials of z. So the expensive part (the robot and the
-    solve) is lifted over the 3n(3n+1)/2 pairs of y only — 45 instead of 300 for 3 DOF — and the
-    chain rule assembles f_z = ∂f/∂y · y_z, f_zz = y_zᵀ a_yy y_z + a_u · u_zz, exactly.
+    f = [q̇; a(y); q̂ + F_p φ_p] with a(y) = M(q)⁻¹(u − C(q, q̇)q̇) and the cost's state part
+    S(y) = q̂ᵀQq̂ + uᵀRu, both functions of y = (q̂, q̇, u) [3n] only, and u(z) (eq. 13)
+    bilinear in z. So the expensive part (the robot and the solve) is lifted with S over the
+    3n(3n+1)/2 pairs of y only — 45 instead of 300 for 3 DOF —, u over all pairs of z (a few
+    products), and the chain rule assembles g_z = g_y · y_z, g_zz = y_zᵀ g_yy y_z + g_u · u_zz
+    for g = (a, S), exactly; the fault term −μ‖φ‖² is added in closed form.
     """
     loop = scheme.loop
     n = loop.n
     q_d = jnp.asarray(loop.q_d)
 
-    def u_and_cost(z):  # polynomial in z: hyper-dual over all pairs is cheap here
-        x, k, phi = _split_z(loop, z)
-        return jnp.concatenate([loop.pid(x, k, phi), _cost_rows(scheme, weights, mu, x, k, phi)])
+    def pid(z):
+        return loop.pid(*_split_z(loop, z))
 
-    def accel(y):
-        q, dq, u = y[:n] + q_d, y[n:2 * n], y[2 * n:]
-        return spd_solve(loop.robot.M(q), u - loop.robot.Cqd(q, dq))
+    def accel_and_S(y):
+        q_hat, dq, u = y[:n], y[n:2 * n], y[2 * n:]
+        q = q_hat + q_d
+        a = spd_solve(loop.robot.M(q), u - loop.robot.Cqd(q, dq))
+        return jnp.concatenate([a, state_cost_of(weights, q_hat, u)[None]])
 
-    uc, uc_z, uc_zz = jacobian_hessian(u_and_cost, z)
-    u, u_z, u_zz = uc[:n], uc_z[:n], uc_zz[:n]
+    u, u_z, u_zz = jacobian_hessian(pid, z)
     x, _, phi = _split_z(loop, z)
     y = jnp.concatenate([x[:2 * n], u])
     n_z = z.shape[0]
     y_z = jnp.concatenate([jnp.eye(2 * n, n_z), u_z])
-    a, a_y, a_yy = jacobian_hessian(accel, y)
-    a_z = a_y @ y_z
-    a_zz = jnp.einsum("cpq,pi,qj->cij", a_yy, y_z, y_z) + jnp.einsum("cj,jab->cab", a_y[:, 2 * n:], u_zz)
+    g, g_y, g_yy = jacobian_hessian(accel_and_S, y)
+    g_z = g_y @ y_z
+    g_zz = (jnp.einsum("pa,cpb->cab", y_z, jnp.einsum("cpq,qb->cpb", g_yy, y_z))
+            + jnp.einsum("cj,jab->cab", g_y[:, 2 * n:], u_zz))
+    a, a_z, a_zz = g[:n], g_z[:n], g_zz[:n]
+    S, S_z, S_zz = g[n:], g_z[n:], g_zz[n:]
+    P, P_z, P_zz = _phi_term(loop, mu, z)
+    if scheme.quadrature == "rectangle":  # [τF] = [τ(S + P)]
+        t = scheme.tau
+        c, c_z, c_zz = t * (S + P), t * (S_z + P_z), t * (S_zz + P_zz)
+    elif scheme.quadrature == "rk4":  # [S] at this stage point (combined in _rk4_chain)
+        c, c_z, c_zz = S, S_z, S_zz
+    else:  # "ab4": [S; P], weighted by w_i in stage_derivatives
+        c, c_z, c_zz = (jnp.concatenate([S, P[None]]), jnp.concatenate([S_z, P_z[None]]),
+                        jnp.concatenate([S_zz, P_zz[None]]))
     # v̇ = q̂ + F_p φ_p: linear in z.
     Fp = jnp.asarray(loop.faults.F_p)
     v_dot = x[:n] + Fp @ phi[:loop.faults.s_p]
     v_z = jnp.zeros((n, n_z)).at[:, :n].set(jnp.eye(n))
     v_z = v_z.at[:, loop.n_x + loop.n_k:loop.n_x + loop.n_k + loop.faults.s_p].set(Fp)
     dq_z = jnp.eye(n, n_z, k=n)
-    val = jnp.concatenate([x[n:2 * n], a, v_dot, uc[n:]])
-    jac = jnp.concatenate([dq_z, a_z, v_z, uc_z[n:]])
+    val = jnp.concatenate([x[n:2 * n], a, v_dot, c])
+    jac = jnp.concatenate([dq_z, a_z, v_z, c_z])
     zero = jnp.zeros((n, n_z, n_z))
-    hess = jnp.concatenate([zero, a_zz, zero, uc_zz[n:]])
+    hess = jnp.concatenate([zero, a_zz, zero, c_zz])
     return val, jac, hess
 
 

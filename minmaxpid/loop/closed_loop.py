@@ -96,12 +96,21 @@ class ClosedLoop:
         return np.concatenate([q0 - self.q_d, dq0, v0])
 
     # The loop ------------------------------------------------------------------------------
+    def gain_inputs(self, x, phi):
+        """e = [q̂ + F_p φ_p; q̇ + F_v φ_v; v], what K_P, K_D, K_I multiply in (13): [3n].
+
+        Linear in (x, φ); the PID torque is u = −(e_P K_P + e_D K_D + e_I K_I) elementwise, and
+        the integrator's input (16) is v̇ = e_P.
+        """
+        q_hat, dq, v = self.split_state(x)
+        dp, dv = self.faults.offsets(phi)
+        return jnp.concatenate([q_hat + dp, dq + dv, v])
+
     def pid(self, x, k, phi):
         """PID torque u (without gravity compensation), eq. (13): [n]."""
         n = self.n
-        q_hat, dq, v = self.split_state(x)
-        dp, dv = self.faults.offsets(phi)
-        return -k[:n] * (q_hat + dp) - k[n:2 * n] * (dq + dv) - k[2 * n:] * v
+        p = k * self.gain_inputs(x, phi)
+        return -(p[:n] + p[n:2 * n] + p[2 * n:])
 
     def __call__(self, x, k, phi):
         """f(x, k, φ) -> (ẋ [3n], u [n]), eqs. (13)–(16)."""

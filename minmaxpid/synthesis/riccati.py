@@ -29,6 +29,7 @@ from functools import partial
 from typing import NamedTuple
 
 from .._jax import jax, jnp
+from ..derivatives.rk4_adjoint import rk4_contracted_hessians, rk4_jacobians
 from ..derivatives.stage import (_z_to_w, contracted_step_hessian, stage_derivatives,
                                  step_jacobians)
 from ..discretize.simulate import rollout
@@ -99,11 +100,22 @@ def sweep(scheme, weights, x_bar0, P0, k, delta, phi, mu) -> Sweep:
     n_y = n_s + n_k
     N = phi.shape[0]
     s = rollout(scheme, x_bar0 + delta, k, phi)
-    d = stage_derivatives(scheme, weights, s, k, phi, mu)
-    A_w = step_jacobians(scheme, d)
-    n_w = A_w.shape[2]
-    idx = _z_to_w(scheme)
-    l = jnp.zeros((N, n_w)).at[:, idx].set(d.L_z)
+    if scheme.quadrature == "rk4":
+        # The consistent game: Jacobians forward, contracted Hessians by a second-order adjoint
+        # once λ is known (derivatives/rk4_adjoint.py) — no per-stage Hessian tensor is formed.
+        L, l, A_w, cache = rk4_jacobians(scheme, weights, s, k, phi, mu)
+
+        def hessians(lam_next):
+            return rk4_contracted_hessians(scheme, cache, lam_next, mu)
+    else:
+        d = stage_derivatives(scheme, weights, s, k, phi, mu)
+        A_w = step_jacobians(scheme, d)
+        idx = _z_to_w(scheme)
+        L, l = d.L, jnp.zeros((N, A_w.shape[2])).at[:, idx].set(d.L_z)
+
+        def hessians(lam_next):
+            H = contracted_step_hessian(scheme, d, lam_next)
+            return H.at[:, idx[:, None], idx[None, :]].add(d.L_zz)
 
     def costate(lam_next, inputs):
         A, l_i = inputs
@@ -114,8 +126,7 @@ def sweep(scheme, weights, x_bar0, P0, k, delta, phi, mu) -> Sweep:
     g_k = jnp.sum(g_w[:, n_s:n_y], axis=0)
     g_phi = g_w[:, n_y:]
     g_delta = lam0[:n_x] - 2.0 * mu * (P0 @ delta)
-    H = contracted_step_hessian(scheme, d, lam_next)
-    H = H.at[:, idx[:, None], idx[None, :]].add(d.L_zz)
+    H = hessians(lam_next)
 
     def backward(carry, inputs):
         P, p = carry
@@ -124,7 +135,7 @@ def sweep(scheme, weights, x_bar0, P0, k, delta, phi, mu) -> Sweep:
 
     (P, p), (K_fb, k_ff, pivot) = jax.lax.scan(
         backward, (jnp.zeros((n_y, n_y)), jnp.zeros(n_y)), (A_w, H, l), reverse=True)
-    J = jnp.sum(d.L) - mu * delta @ (P0 @ delta)
+    J = jnp.sum(L) - mu * delta @ (P0 @ delta)
     return Sweep(J, g_k, g_delta, g_phi, A_w, K_fb, k_ff, pivot, P, p, H, l)
 
 
