@@ -3,7 +3,8 @@
 Reference oracles: the closed loop augmented with the cost state ċ = S stepped by classical RK4
 in plain NumPy (Hairer, Nørsett & Wanner I, Table 1.2); SciPy's DOP853 through ``replay`` (the
 continuous ∫‖z‖² under the same held fault, integrated across its jumps); ``jax.hessian`` of
-the step map and stage cost and the dense Newton step (``dense_newton_step``).
+the step map and stage cost. The Newton step of this game against the dense solve is
+tests/test_riccati.py's robust case (the paper's robot).
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ from minmaxpid.discretize import rollout
 from minmaxpid.evaluation.simulator import SimulatorOptions
 from minmaxpid.metrics import cost_terms
 from minmaxpid.objective import state_cost
-from minmaxpid.synthesis import NewtonOptions, concavity_threshold, riccati, solve_saddle
-from minmaxpid.synthesis.game import Game, dense_newton_step, game_gradient
+from minmaxpid.synthesis import NewtonOptions, concavity_threshold, solve_saddle
+from minmaxpid.synthesis.game import Game
 from minmaxpid.validation import replay
 
 # Well-damped gains of the paper's robot (K_P ≈ 67, K_D ≈ 37, K_I ≈ 5, 2, 1).
@@ -154,23 +155,6 @@ def test_stage_derivatives_match_autodiff(small_rk4_game, method):
             scale = max(1.0, float(np.abs(ref).max()))
             np.testing.assert_allclose(ours, ref, rtol=0, atol=1e-12 * scale)
         np.testing.assert_allclose(s[i + 1], x1, rtol=1e-14, atol=1e-15)
-
-
-def test_riccati_step_matches_the_dense_newton_step(small_rk4_game):
-    """Gradient vs reverse mode, Newton direction vs the dense solve of jax.hessian (1e-8)."""
-    game, args, mu = small_rk4_game
-    n_x = game.problem.loop.n_x
-    sw = riccati.sweep(*args, mu)
-    J, g_k, g_delta, g_phi = game_gradient(*args, mu)
-    np.testing.assert_allclose(float(sw.J), float(J), rtol=1e-13)
-    for ours, ref in ((sw.g_k, g_k), (sw.g_delta, g_delta), (sw.g_phi, g_phi)):
-        np.testing.assert_allclose(ours, ref, rtol=1e-10, atol=1e-12 * float(jnp.abs(ref).max()))
-    st0 = riccati.stage0(n_x, True, sw, args[3], args[5], mu)
-    d_k = -np.linalg.solve(np.asarray(st0.H_k), np.asarray(st0.g_k))
-    d_delta, d_phi = riccati.direction(n_x, True, sw, st0, jnp.asarray(d_k))
-    r_k, r_delta, r_phi = dense_newton_step(*args, mu, True)
-    for ours, ref in ((d_k, r_k), (d_delta, r_delta), (d_phi, r_phi)):
-        assert np.abs(np.asarray(ours) - ref).max() <= 1e-8 * np.abs(ref).max()
 
 
 def test_grid_convergence_of_the_threshold_and_the_saddle():

@@ -23,6 +23,7 @@ def _setup(config, preset, scheme, t_f, seed=0):
     problem = load_problem(config).replace(horizon=Horizon(t_f, N_SMALL), scheme_name=scheme)
     game = Game.from_preset(problem, preset)
     p = game.problem
+    assert p.scheme.name == scheme
     rng = np.random.default_rng(seed)
     n_x = p.loop.n_x
     # A generic point, away from (k0, 0, 0), so that every costate-contracted term matters.
@@ -34,11 +35,14 @@ def _setup(config, preset, scheme, t_f, seed=0):
 
 
 CASES = [  # (config, preset, scheme, t_f): with and without the initial-state player
-    ("examples/paper.toml", "robust", "ab4", 0.024),
+    # The robust preset is the consistent game: RK4 with its cost on the RK4 stages, whose
+    # sweep takes the second-order adjoint path (derivatives/rk4_adjoint.py).
+    ("examples/paper.toml", "robust", "rk4", 0.024),
     ("examples/paper.toml", "paper", "ab4", 0.024),
 ]
-# RK4 and the planar arm share this code path; their step-map derivatives are checked against
-# jax.hessian in tests/test_stage_derivatives.py (each extra case here costs ~30 s of compiling).
+# The planar arm and AB4 with the initial-state player share these code paths; their step-map
+# derivatives are checked against jax.hessian in tests/test_stage_derivatives.py and
+# tests/test_quadrature.py (each extra case here costs ~30 s of compiling).
 
 
 @pytest.fixture(scope="module", params=CASES, ids=lambda c: f"{c[0].split('/')[-1]}-{c[1]}-{c[2]}")
