@@ -161,8 +161,12 @@ def run_validation(game, worst, cfg, *, scenarios=None, samples=None, seed=None,
     validation = validate(game, worst, scenario_set, baselines=baselines,
                           options=ValidationOptions(eval_options, scale_to_worst=scale_to_worst),
                           progress=printer)
+    # The validation judges every gain set with the game's own weights (like with like).
+    weights = {"source": f"the game ({game.preset} preset)", "Q": np.asarray(p.weights.Q),
+               "R": np.asarray(p.weights.R), "choice": "game", "results": []}
     ev_record = evaluation_record(validation.evaluation, problem=p, scenario_set=scenario_set,
-                                  options=eval_options, config=str(cfg), version=_version())
+                                  options=eval_options, config=str(cfg), version=_version(),
+                                  weights=weights)
     from .report.validation import validation_record
 
     record = validation_record(validation, problem=p, evaluation_record=ev_record,

@@ -169,6 +169,9 @@ def test_validation_after_tune(tuned):
     assert v["certificate"]["mu"] == s.mu and v["certificate"]["J"] == s.J
     assert list(v["gain_sets"]) == ["tuned", "nominal", "initial", "paper (99)"]
     assert v["nominal_tuning"]["status"] == "stand-in" and v["monte_carlo"]["draws"] == 3
+    w = json.loads((folder / "evaluation.json").read_text())["weights"]  # the game's, said so
+    assert w["source"] == "the game (robust preset)"
+    assert w["R"] == tuned.result["problem"]["R"] and w["Q"] == tuned.result["problem"]["Q"]
     for name, m in v["margins"].items():  # margin = J* + μ*‖φ‖² − ‖z‖² from the evaluation
         r = json.loads((folder / "evaluation.json").read_text())["results"][name]["tuned"]
         assert m["margin"] == pytest.approx(s.J + s.mu * r["phi_l2"] ** 2 - r["z2"], rel=1e-9)

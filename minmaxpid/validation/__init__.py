@@ -4,13 +4,18 @@ game's worst case replayed there, and baselines through the same evaluation (iss
     validate(game, worst, scenario_set, baselines=, options=) -> Validation
     replay(problem, k, delta, phi, ...) -> Replay
     Certificate(mu, J, P0).check(response) -> Margin
+    falsify(problem, k, certificate, ...) -> Falsification   (needs the ``cma`` package)
+    scaled_check(problem, k, certificate, scenarios, target=...) -> Scaled
 
 Definitions: docs/validation.md.
 """
 
 from .certificate import REASONS, Certificate, Margin
+from .falsify import Falsification, FalsifyOptions, falsify
 from .replay import Replay, replay
+from .scaled import Scaled, scaled_check
 from .validate import Validation, ValidationOptions, WorstCase, validate
 
-__all__ = ["Certificate", "Margin", "REASONS", "Replay", "Validation", "ValidationOptions",
-           "WorstCase", "replay", "validate"]
+__all__ = ["Certificate", "Falsification", "FalsifyOptions", "Margin", "REASONS", "Replay",
+           "Scaled", "Validation", "ValidationOptions", "WorstCase", "falsify", "replay",
+           "scaled_check", "validate"]
