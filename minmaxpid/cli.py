@@ -240,6 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=PROG, description="Min-max tuning of decentralised PID gains of robot manipulators "
                                "against worst-case sensor faults.")
+    parser.add_argument("--version", action="version", version=f"{PROG} {_version()}",
+                        help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     sim = sub.add_parser(
         "simulate", help="simulate the closed loop with the config's gains and no faults",

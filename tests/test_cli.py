@@ -188,6 +188,12 @@ def test_out_is_a_file(tmp_path, capsys):
     assert "not a directory" in message and out.read_text() == "keep"
 
 
+def test_version(capsys):
+    from importlib.metadata import version  # the installed distribution's, from pyproject.toml
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"minmaxpid {version('minmaxpid')}"
+
+
 def test_usage_errors_exit_2(capsys):
     assert main(["simulate", PAPER]) == 2  # --out missing
     assert main([]) == 2
