@@ -37,6 +37,7 @@ never simulates or compiles anything. :func:`load_problem` returns the Problem (
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 import pathlib
@@ -74,6 +75,12 @@ _SCHEMA: dict[str, dict[str, Any]] = {
 _REQUIRED_TABLES = ("robot", "task", "gains")
 
 
+
+def _did_you_mean(word: str, choices) -> str:
+    """' (did you mean 't_f'?)' for the closest valid name (difflib), or '' if none is close."""
+    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
 class ConfigError(ValueError):
     """A problem file (or dict) is invalid; the message names file, [table] key and value."""
 
@@ -101,13 +108,15 @@ class _Builder:
             if name not in _SCHEMA:
                 what = (f"table [{name}]" if isinstance(value, Mapping)
                         else f"top-level key {name!r}")
-                raise self.fail("", f"unknown {what}; valid tables: {valid_tables}")
+                raise self.fail("", f"unknown {what}{_did_you_mean(name, _SCHEMA)}; "
+                                    f"valid tables: {valid_tables}")
             if not isinstance(value, Mapping):
                 raise self.fail(f"[{name}]", f"must be a table, got {value!r}")
             valid_keys = _SCHEMA[name]
             for key in value:
                 if key not in valid_keys:
-                    raise self.fail(f"[{name}]", f"unknown key {key!r}; valid keys: "
+                    raise self.fail(f"[{name}]", f"unknown key {key!r}"
+                                    f"{_did_you_mean(key, valid_keys)}; valid keys: "
                                     f"{', '.join(sorted(valid_keys))}")
         for name in _REQUIRED_TABLES:
             if name not in self.data:

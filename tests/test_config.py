@@ -133,6 +133,15 @@ def test_unknown_key_in_each_table(tmp_path, table, anchor, key):
     raises_config(path, f"[{table}] unknown key {key!r}", "valid keys:")
 
 
+def test_unknown_key_suggests_the_closest_valid_one(tmp_path):
+    # "tf" is one edit from "t_f" (difflib ratio 0.8); "P0" is close to no [weights] key.
+    raises_config(edited(tmp_path, "t_f = 2.0", "t_f = 2.0\ntf = 1"), "(did you mean 't_f'?)")
+    path = edited(tmp_path, "Q = 1.0", "Q = 1.0\nP0 = 1")
+    with pytest.raises(ConfigError) as err:
+        load_problem(path)
+    assert "did you mean" not in str(err.value)
+
+
 def test_unknown_robot_parameter(tmp_path):
     path = edited(tmp_path, "m2 = 2.5 ", "mass = 2.5 ")
     raises_config(path, "[robot.parameters]", "'mass'", "m2")
