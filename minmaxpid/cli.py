@@ -263,7 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("config", metavar="CONFIG",
                       help="TOML problem file (e.g. examples/paper.toml)")
     tune.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
-    tune.add_argument("--preset", metavar="PRESET", default="robust",
+    tune.add_argument("--preset", metavar="{" + ",".join(PRESETS) + "}", default="robust",
                       help="robust (default: uncertain initial state, cheap control) or paper "
                            "(Q = R = I, the paper's Problem 1)")
     _horizon_flags(tune)

@@ -194,6 +194,12 @@ def test_version(capsys):
     assert capsys.readouterr().out.strip() == f"minmaxpid {version('minmaxpid')}"
 
 
+def test_tune_usage_lists_the_presets(capsys):
+    from minmaxpid.synthesis.game import PRESETS  # the core's list, not the CLI's copy
+    assert main(["tune", "--help"]) == 0
+    assert "--preset {" + ",".join(PRESETS) + "}" in capsys.readouterr().out
+
+
 def test_usage_errors_exit_2(capsys):
     assert main(["simulate", PAPER]) == 2  # --out missing
     assert main([]) == 2
