@@ -209,12 +209,11 @@ def paper_config() -> Path:
     return repo if repo.is_file() else Path(__file__).resolve().parent / "data" / PAPER_CONFIG
 
 
-def _horizon_flags(parser: argparse.ArgumentParser, t_f: bool = True) -> None:
+def _horizon_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--N", metavar="N", type=int, default=None,
                         help="number of steps, overrides [horizon] N")
-    if t_f:
-        parser.add_argument("--t-f", metavar="T", dest="t_f", type=float, default=None,
-                            help="final time in s, overrides [horizon] t_f")
+    parser.add_argument("--t-f", metavar="T", dest="t_f", type=float, default=None,
+                        help="final time in s, overrides [horizon] t_f")
 
 
 def _command(module: str, name: str):
@@ -281,9 +280,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "so it is expected to end with 'no feasible mu'; it is reported for "
                     "comparison and does not set the exit code.")
     paper.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
-    _horizon_flags(paper, t_f=False)
+    _horizon_flags(paper)
     _validate_flags(paper)
-    paper.set_defaults(func=_command("cli_tune", "cmd_paper"), t_f=None)
+    paper.set_defaults(func=_command("cli_tune", "cmd_paper"))
 
     # here: they import this module's helpers
     from .cli_evaluate import add_evaluate_parser

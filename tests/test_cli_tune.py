@@ -542,6 +542,8 @@ def test_bad_config_and_step(tmp_path):
     assert rc == 2 and "AB4 stability region" in one_error_line(err)
     rc, _, err = run_main(["paper", "--out", tmp_path / "o", "--N", "2"])
     assert rc == 2 and "--N 2" in one_error_line(err)
+    rc, _, err = run_main(["paper", "--out", tmp_path / "o", "--t-f", "-1"])
+    assert rc == 2 and "--t-f -1.0" in one_error_line(err)
     assert list(tmp_path.iterdir()) == []
 
 
