@@ -133,10 +133,27 @@ STATES = 16  # random states per robot in model_values
 
 @functools.cache
 def model_values(robot: Robot, seed: int = 0) -> dict[str, np.ndarray]:
-    """:func:`quantities` at STATES random states (also keys q, dq [STATES, n]), as NumPy."""
+    """:func:`quantities` at STATES random states (also keys q, dq [STATES, n]), as NumPy,
+    and ``christoffel_fd``: C from central differences of M (:func:`christoffel_by_differences`)."""
     q, dq = random_states(robot, seed, STATES)
     out = quantities(robot)(q, dq)
-    return dict(q=q, dq=dq, **{k: np.asarray(v) for k, v in out.items()})
+    return dict(q=q, dq=dq, christoffel_fd=christoffel_by_differences(robot, q, dq),
+                **{k: np.asarray(v) for k, v in out.items()})
+
+
+def christoffel_by_differences(robot: Robot, q: np.ndarray, dq: np.ndarray,
+                               h: float = 1e-5) -> np.ndarray:
+    """C(q, q̇) [B, n, n] from M alone, independently of any model's C and of autodiff:
+    C_kj = Σ_i ½(∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇_i (Spong et al. eq. 7.54), with ∂M/∂q_i
+    by central differences of step h (truncation O(h²) ≈ 1e-10, round-off ≈ 1e-11 relative)."""
+    B, n = q.shape
+    M = jax.jit(jax.vmap(robot.M))
+    eye = np.eye(n)
+    dM = np.stack([(np.asarray(M(q + h * eye[i])) - np.asarray(M(q - h * eye[i]))) / (2 * h)
+                   for i in range(n)], axis=1)  # [B, i, k, j] = ∂M_kj/∂q_i
+    c = 0.5 * (dM + np.transpose(dM, (0, 3, 2, 1)) - np.transpose(dM, (0, 2, 1, 3)))
+    # c[b, i, k, j] = ½(∂_i M_kj + ∂_j M_ki − ∂_k M_ij)
+    return np.einsum("bikj,bi->bkj", c, dq)
 
 
 # The synthesis tests share one small game (the paper's robot on a short horizon, τ = 1 ms),

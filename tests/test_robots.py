@@ -42,9 +42,19 @@ def test_c_matrix_times_qdot_equals_cqd(factory):
 
 @pytest.mark.parametrize("factory", ROBOT_PARAMS)
 def test_closed_form_c_equals_christoffel(factory):
-    # Oracle: the base class's Christoffel C (Spong et al. eq. 7.54, from M by autodiff).
+    # Oracle: the base class's Christoffel C (Spong et al. eq. 7.54, from M by autodiff); for
+    # models without a closed-form C that is their own C, so the next test is their oracle.
     v = model_values(factory())
     np.testing.assert_allclose(v["C"], v["christoffel"], rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("factory", ROBOT_PARAMS)
+def test_c_equals_christoffel_of_m_by_finite_differences(factory):
+    # Oracle independent of every model's C and of autodiff: eq. 7.54 on central differences
+    # of M (tests/helpers.py christoffel_by_differences); agreement to the differences' error.
+    v = model_values(factory())
+    scale = max(1.0, float(np.abs(v["C"]).max()))
+    np.testing.assert_allclose(v["C"], v["christoffel_fd"], rtol=0, atol=1e-9 * scale)  # seen 1e-11
 
 
 @pytest.mark.parametrize("factory", ROBOT_PARAMS)
