@@ -110,8 +110,15 @@ def test_noise_mean_square_is_sigma_squared():
     exact = _exact_mean_square(noise, length)
     # the samples reproduce the exact integral (a rectangle rule of a smooth periodic-ish signal) ...
     assert sampled == pytest.approx(exact, rel=1e-3)
-    # ... and over a long window that is σ² (the cross terms average out), within 10 %
-    assert exact == pytest.approx(noise.sigma ** 2, rel=0.10)
+    # ... and over a long window that is σ²: the cross terms of pairs k < l, each
+    # (A²/L)(sin(w_kl L + p_kl) − sin p_kl)/w_kl with w_kl = 2π(f_k − f_l), average out over the
+    # random phases with a standard deviation of at most (A²/L)(Σ_{k<l} 2/w_kl²)^½ (sin² ≤ 1;
+    # 1.0 % of σ² for this draw, 0.66 % seen). Four of those is what this sample supports.
+    f, _ = noise.frequencies_phases()
+    w = 2 * np.pi * np.subtract.outer(f, f)[np.triu_indices(f.size, 1)]
+    sd = noise.sigma ** 2 * (2.0 / noise.components) / length * np.sqrt(np.sum(2.0 / w ** 2))
+    assert sd < 0.02 * noise.sigma ** 2  # the test is only as sharp as this
+    assert abs(exact - noise.sigma ** 2) <= 4.0 * sd
 
 
 def test_noise_has_no_power_above_its_bandwidth():
