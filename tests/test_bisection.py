@@ -1,9 +1,9 @@
 """The μ-bisection (issue 3, item 4): bracket invariants, certified upper end, honest statuses.
 
-The reference for feasibility is independent of the bisection's bookkeeping: the concavity
-threshold of the returned gains at the returned saddle point (a fresh Riccati bisection) must
-lie below the certified μ_u, and every trial recorded as feasible must carry a converged or
-stationary saddle point.
+The reference for feasibility is independent of the bisection's bookkeeping and of the Riccati
+code: at the returned saddle point the dense (δ, φ) Hessian by jax.hessian is negative definite
+at the certified μ_u (and a fresh threshold computation lies below it), and every trial
+recorded as feasible must carry a converged or stationary saddle point.
 """
 
 from __future__ import annotations
@@ -50,8 +50,18 @@ def test_bracket_invariant_over_the_trials(result):
 
 
 def test_certified_mu_is_feasible_for_the_returned_gains(result):
-    """Independent: a fresh threshold computation at (k*, δ*, φ*) lies below μ_u."""
+    """Independent of the Riccati code: at (k*, δ*, φ*) the dense Hessian of J in (δ, φ) by
+    jax.hessian is negative definite at μ_u (a concave maximum: what certifies μ_u); and a fresh
+    threshold computation there lies below μ_u."""
+    from minmaxpid._jax import jnp
+    from minmaxpid.synthesis.game import dense_hessian
     game, s = result.game, result.saddle
+    p = game.problem
+    _, H = dense_hessian(p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(game.P0_array),
+                         jnp.asarray(s.k), jnp.asarray(s.delta), jnp.asarray(s.phi),
+                         result.mu, game.with_delta)
+    n_k = p.loop.n_k
+    assert np.linalg.eigvalsh(np.asarray(H)[n_k:, n_k:]).max() < 0.0
     mu_c = concavity_threshold(game.problem, s.k, phi=s.phi, delta=s.delta, P0=game.P0,
                                rtol=1e-6)
     assert mu_c < result.mu
