@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import minmaxpid as mmp
+from minmaxpid._jax import jax
 from minmaxpid.cli import main
 from minmaxpid.config import ConfigError, load_problem
 from minmaxpid.robots import CylindricalRobot, make_robot, model_constants
@@ -128,8 +129,9 @@ def test_model_constants_bound_the_puma_inertia():
     robot = make_robot("puma560")
     c = model_constants(robot)
     assert 0 < c.a1 <= c.a2
+    M = jax.jit(robot.M)  # one compile instead of op-by-op dispatch on every call
     for _ in range(20):  # Property 2 (eq. 4) at random q of the default box
         q = RNG.uniform(-np.pi, np.pi, size=6)
-        eig = np.linalg.eigvalsh(np.asarray(robot.M(q)))
+        eig = np.linalg.eigvalsh(np.asarray(M(q)))
         r = np.linalg.norm(q)
         assert c.a1 <= eig[0] + 1e-9 and eig[-1] <= c.a2 + c.c2 * r + c.d2 * r * r + 1e-9
