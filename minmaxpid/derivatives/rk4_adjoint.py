@@ -62,7 +62,8 @@ def _gain_input_matrix(loop):
         jnp.zeros(n_x + loop.n_phi))
 
 
-def _robot_node(loop, weights):
+def robot_node(loop, weights):
+    """g(y) = (q̈, S) of y = (q̂, q̇, u) [3n] -> [n + 1]: the loop's one nonlinear node."""
     n = loop.n
     q_d = jnp.asarray(loop.q_d)
 
@@ -86,7 +87,7 @@ def _forward_one(scheme, weights, mu, w):
     eye_x = jnp.eye(n_x, n_w)
     K_w = jnp.eye(n_k, n_w, k=n_x)
     e_phi_w = E[:, n_x:] @ jnp.eye(loop.n_phi, n_w, k=n_x + n_k)
-    g_of_y = _robot_node(loop, weights)
+    g_of_y = robot_node(loop, weights)
 
     def rk_stage(carry, coef):
         # One RK4 stage j: (X_j, ∂X_j/∂w) -> b_j-weighted F_j, S_j and X_{j+1}. A scan, not an

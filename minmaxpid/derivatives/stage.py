@@ -33,9 +33,9 @@ from typing import NamedTuple
 
 from .._jax import jax, jnp
 from ..discretize.ab4 import AB4, AB4_WEIGHTS, quadrature_weights
-from ..objective import stage_cost, state_cost, state_cost_of
-from ..loop.spd_solve import spd_solve
+from ..objective import stage_cost, state_cost
 from .directions import jacobian_hessian
+from .rk4_adjoint import RK4_B, RK4_C, robot_node
 
 
 class StageDerivatives(NamedTuple):
@@ -111,23 +111,16 @@ def _local_structured(scheme, weights, mu, z):
     """
     loop = scheme.loop
     n = loop.n
-    q_d = jnp.asarray(loop.q_d)
 
     def pid(z):
         return loop.pid(*_split_z(loop, z))
-
-    def accel_and_S(y):
-        q_hat, dq, u = y[:n], y[n:2 * n], y[2 * n:]
-        q = q_hat + q_d
-        a = spd_solve(loop.robot.M(q), u - loop.robot.Cqd(q, dq))
-        return jnp.concatenate([a, state_cost_of(weights, q_hat, u)[None]])
 
     u, u_z, u_zz = jacobian_hessian(pid, z)
     x, _, phi = _split_z(loop, z)
     y = jnp.concatenate([x[:2 * n], u])
     n_z = z.shape[0]
     y_z = jnp.concatenate([jnp.eye(2 * n, n_z), u_z])
-    g, g_y, g_yy = jacobian_hessian(accel_and_S, y)
+    g, g_y, g_yy = jacobian_hessian(robot_node(loop, weights), y)
     g_z = g_y @ y_z
     g_zz = (jnp.einsum("pa,cpb->cab", y_z, jnp.einsum("cpq,qb->cpb", g_yy, y_z))
             + jnp.einsum("cj,jab->cab", g_y[:, 2 * n:], u_zz))
@@ -217,8 +210,7 @@ def _rk4_chain(scheme, weights, mu, w):
     tau = scheme.tau
     x, rest = w[:n_x], w[n_x:]
     X, X_w, X_ww = x, jnp.eye(n_x, n_w), jnp.zeros((n_x, n_w, n_w))
-    b = (1.0, 2.0, 2.0, 1.0)
-    c = (0.5, 0.5, 1.0)
+    b, c = RK4_B, RK4_C
     acc, acc_w, acc_ww = jnp.zeros(n_x + 1), jnp.zeros((n_x + 1, n_w)), jnp.zeros((n_x + 1, n_w, n_w))
     for j in range(4):
         val, jac, hess = _local_structured(scheme, weights, mu, jnp.concatenate([X, rest]))
