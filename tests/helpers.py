@@ -8,7 +8,9 @@ robot are shared across tests. ``TWINS`` pairs each closed-form model with a gen
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import io
 import math
 
 import numpy as np
@@ -187,3 +189,12 @@ def joint_game(preset: str = "robust"):
     problem = Problem(robot, Task([0.0], [0.5]), Gains([100.0], [30.0], [20.0]),
                       horizon=Horizon(4.0, 400))
     return Game.from_preset(problem, preset)
+
+
+def run_main(argv) -> tuple[int, str, str]:
+    """The CLI's ``main`` on ``argv`` (any objects, str()-ed): (exit code, stdout, stderr)."""
+    from minmaxpid.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main([str(a) for a in argv])
+    return rc, out.getvalue(), err.getvalue()

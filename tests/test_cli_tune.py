@@ -7,10 +7,8 @@ bracket) and without the threshold descent, so that it takes well under a minute
 and ``paper`` reuse its result through a stand-in ``synthesize``.
 """
 
-import contextlib
 import csv
 import dataclasses
-import io
 import json
 import math
 from pathlib import Path
@@ -18,11 +16,11 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from helpers import run_main
 
 import minmaxpid.cli as cli
 import minmaxpid.synthesis as synthesis_module
 import minmaxpid.synthesis.nominal as nominal_module
-from minmaxpid.cli import main
 from minmaxpid.config import load_problem
 from minmaxpid.discretize import Trajectory
 from minmaxpid.metrics import cost_terms
@@ -47,13 +45,6 @@ def short_config(path: Path, horizon: bool = False) -> Path:
     assert "bisection_tol = 0.05" in text and (not horizon or "N = 400" in text)
     path.write_text(text)
     return path
-
-
-def run_main(argv) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main([str(a) for a in argv])
-    return rc, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")
@@ -384,21 +375,6 @@ def test_a_gain_at_its_bound_is_in_the_status(tuned, tmp_path, monkeypatch):
         in text
 
 
-def test_progress_printer_lines(capsys):
-    printer = cli.ProgressPrinter("paper")
-    printer({"event": "descent", "mu_c0": 12.5})
-    printer({"event": "trial", "mu": 3.0, "kind": "bisection", "bracket": (1.0, 5.0), "step": 2})
-    printer({"event": "newton", "mu": 3.0, "iteration": 4, "J": 0.5, "grad_inf": 1e-3,
-             "alpha": 0.25, "direction": "newton"})
-    printer({"event": "something new", "x": 1.5, "array": [1, 2]})
-    lines = capsys.readouterr().err.splitlines()
-    assert len(lines) == 4 and all(l.startswith("minmaxpid: [paper] ") for l in lines)
-    assert "μ_c = 12.5" in lines[0]
-    assert "μ trial 3 (bisection): μ = 3, bracket [1, 5]" in lines[1]
-    assert "Newton  4 at μ = 3: J = 0.5, ‖∇J‖∞ = 1.000e-03, α = 0.25 (newton)" in lines[2]
-    assert "something new: x = 1.5" in lines[3]
-
-
 def test_no_feasible_mu_exits_1_with_files(tuned, tmp_path, monkeypatch):
     out = tmp_path / "none"
     out.mkdir()
@@ -504,55 +480,3 @@ def test_paper_exits_1_when_the_robust_preset_fails(tuned, tmp_path, monkeypatch
     assert r["status"] == robust["status"]
     assert (r["status"] != "converged") or r["checks_pass"]["grad_inf"] is False
     assert "paper preset: no feasible mu" not in stdout  # the literal preset has a saddle here
-
-
-def test_paper_help_states_the_exit_rule():
-    rc, stdout, _ = run_main(["paper", "--help"])
-    text = " ".join(stdout.split())
-    assert rc == 0 and "Exit code 0 when the robust preset converged" in text
-    assert "expected to end with 'no feasible mu'" in text and "2 for bad input" in text
-
-
-def test_paper_config_ships_with_the_package():
-    assert cli.paper_config() == PAPER
-    copy = Path(cli.__file__).parent / "data" / "paper.toml"
-    assert copy.read_text() == PAPER.read_text()  # the installed copy is the example itself
-
-
-# ---------------------------------------------------------------------------- bad input -> 2
-def one_error_line(err: str) -> str:
-    lines = [l for l in err.splitlines() if l.startswith("minmaxpid: error: ")]
-    assert len(lines) == 1 and "Traceback" not in err, err
-    return lines[0]
-
-
-def test_bad_preset(tmp_path):
-    rc, stdout, err = run_main(["tune", PAPER, "--out", tmp_path / "o", "--preset", "fancy"])
-    assert rc == 2 and stdout == ""
-    line = one_error_line(err)
-    assert "--preset" in line and "'fancy'" in line and "robust, paper" in line
-    assert list(tmp_path.iterdir()) == []
-
-
-def test_bad_config_and_step(tmp_path):
-    rc, _, err = run_main(["tune", tmp_path / "nope.toml", "--out", tmp_path / "o"])
-    assert rc == 2 and "config file not found" in one_error_line(err)
-    rc, _, err = run_main(["tune", PAPER, "--out", tmp_path / "o", "--N", "500",
-                           "--preset", "paper"])
-    assert rc == 2 and "AB4 stability region" in one_error_line(err)
-    rc, _, err = run_main(["paper", "--out", tmp_path / "o", "--N", "2"])
-    assert rc == 2 and "--N 2" in one_error_line(err)
-    rc, _, err = run_main(["paper", "--out", tmp_path / "o", "--t-f", "-1"])
-    assert rc == 2 and "--t-f -1.0" in one_error_line(err)
-    assert list(tmp_path.iterdir()) == []
-
-
-def test_plot_overlay_checks_joints(tmp_path):
-    from minmaxpid.report.plots import plot_errors
-
-    three = short_problem().simulate()
-    two = load_problem(ROOT / "examples" / "planar_2link.toml").replace(
-        horizon=Horizon(0.4, 400)).simulate()
-    with pytest.raises(ValueError, match="overlay 'arm' must have 3 joints, got 2"):
-        plot_errors(three, tmp_path / "e.png", overlay={"arm": two})
-    assert not (tmp_path / "e.png").exists()
