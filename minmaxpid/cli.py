@@ -1,12 +1,14 @@
 """Command line: ``minmaxpid <command> ...`` (also ``python -m minmaxpid``).
 
-    minmaxpid simulate CONFIG --out DIR [--N N] [--t-f T]
+    minmaxpid simulate CONFIG --out DIR [--N N] [--t-f T] [--gains FILE | --gain-set NAME=...]
+                       [--no-stability-check] [--force]
     minmaxpid tune CONFIG --out DIR [--preset robust|paper] [--N N] [--t-f T] [--no-validate]
                    [--samples N] [--seed S] [--scenarios FILE] [--no-nominal]
     minmaxpid paper --out DIR [--N N] [--no-validate] [...as tune]
     minmaxpid validate RESULT.json --out DIR [--config CONFIG] [--gains FILE ...] [...as tune]
     minmaxpid evaluate CONFIG --out DIR [--gains FILE ...] [--gain-set NAME=K_P..,K_D..,K_I.. ...]
                        [--scenarios FILE] [--samples N] [--seed S] [--t-f T]
+    minmaxpid list models|presets|scenarios
 
 ``simulate`` loads and validates a problem file (see :mod:`minmaxpid.config`), checks the
 discrete loop's stability for the initial gains, simulates it with φ = 0, evaluates the objective
@@ -95,30 +97,67 @@ def _apply_horizon_overrides(problem, args):
     try:
         horizon = Horizon(t_f=problem.horizon.t_f if args.t_f is None else args.t_f,
                           N=problem.horizon.N if args.N is None else args.N)
+        return problem.replace(horizon=horizon)
     except (ValueError, TypeError) as err:
         raise ValueError(f"{flags}: {err}") from None
-    return problem.replace(horizon=horizon)
 
 
 def _summary_paragraph(problem, summary: dict[str, Any], out_dir: Path) -> str:
-    units = ["rad" if kind == "revolute" else "m" for kind in problem.robot.joint_types]
-    efforts = ["N·m" if kind == "revolute" else "N" for kind in problem.robot.joint_types]
+    """A short table of what ``simulate`` found; summary.json has every number."""
+    kinds = problem.robot.joint_types
+    units = ["rad" if kind == "revolute" else "m" for kind in kinds]
+    efforts = ["N·m" if kind == "revolute" else "N" for kind in kinds]
     g = summary["gains"]
-    settled = ", ".join(f"joint {j + 1} " + ("not settled" if ts is None else f"{ts:.3g} s")
-                        for j, ts in enumerate(summary["settling_time"]))
     slow = summary["eigenvalues"][0]
     pole = f"{slow['re']:.3g}" + (f" ± {abs(slow['im']):.3g}j" if slow["im"] else "")
-    return (
-        f"{summary['robot']['model']} ({summary['robot']['n']} joints), {summary['scheme']} with "
-        f"N = {summary['N']} steps of τ = {summary['tau'] * 1e3:.4g} ms over t_f = "
-        f"{summary['t_f']:g} s, initial gains K_P = {_fmt_vec(g['K_P'], spec='g')}, K_D = "
-        f"{_fmt_vec(g['K_D'], spec='g')}, K_I = {_fmt_vec(g['K_I'], spec='g')}, no faults: "
-        f"J(k0, φ = 0) = {summary['J']:.6g} (position part {summary['J_terms']['position']:.4g}, "
-        f"control part {summary['J_terms']['control']:.4g}; μ plays no role at φ = 0). "
-        f"Final error q̂(t_f) = {_fmt_vec(summary['final_error'], units)}, norm "
-        f"{summary['final_error_norm']:.3g}; settling (2 % band): {settled}; peak |τ| = "
-        f"{_fmt_vec(summary['max_abs_torque'], efforts)}; slowest pole at the set-point "
-        f"{pole} 1/s. Results in {out_dir}/.")
+    T_f = summary.get("filter_time")
+    rows = [("K_P", [format(v, "g") for v in g["K_P"]]),
+            ("K_D", [format(v, "g") for v in g["K_D"]]),
+            ("K_I", [format(v, "g") for v in g["K_I"]]),
+            ("q̂(t_f)", [f"{v:.3g} {u}" for v, u in zip(summary["final_error"], units)]),
+            ("settling (2 %)", ["not settled" if ts is None else f"{ts:.3g} s"
+                                for ts in summary["settling_time"]]),
+            ("peak |τ|", [f"{v:.4g} {u}" for v, u in zip(summary["max_abs_torque"], efforts)])]
+    cells = [[f"joint {j + 1}" for j in range(problem.n)]] + [r[1] for r in rows]
+    width = max(len(c) for row in cells for c in row) + 2
+    head = max(len(r[0]) for r in rows) + 2
+    table = [" " * head + "".join(c.rjust(width) for c in cells[0])]
+    table += [name.ljust(head) + "".join(c.rjust(width) for c in values) for name, values in rows]
+    return "\n".join([
+        f"{summary['robot']['model']} ({summary['robot']['n']} joints), {summary['scheme']}, "
+        f"N = {summary['N']}, τ = {summary['tau'] * 1e3:.4g} ms, t_f = {summary['t_f']:g} s, "
+        "no faults; " + (f"PID with a {T_f * 1e3:g} ms measurement filter" if T_f
+                         else "PID on raw readings"),
+        f"gains: {summary.get('gain_set', 'initial')}",
+        *table,
+        f"J(k, φ = 0) = {summary['J']:.6g} (position {summary['J_terms']['position']:.4g}, "
+        f"control {summary['J_terms']['control']:.4g}); slowest pole at the set-point {pole} 1/s",
+        f"Results in {out_dir}/ (summary.json has every number)."])
+
+
+def _simulated_gains(problem, args: argparse.Namespace):
+    """The problem with the gains of --gains FILE or --gain-set (at most one set), and its name."""
+    from .evaluation.gainsets import GainSetError, gain_set_from_option, gain_sets_from_json
+    from .loop import Gains
+
+    given = [("--gains", g) for g in args.gains] + [("--gain-set", g) for g in args.gain_set]
+    if not given:
+        return problem, "initial (the config's [gains])"
+    if len(given) > 1:
+        raise GainSetError(f"simulate runs one gain set; got {len(given)}: "
+                           + ", ".join(f"{flag} {value}" for flag, value in given))
+    flag, value = given[0]
+    if flag == "--gains":
+        sets = gain_sets_from_json(value, problem.n)
+        if len(sets) != 1:
+            raise GainSetError(f"--gains {value}: holds {len(sets)} gain sets "
+                               f"({', '.join(g.name for g in sets)}); simulate runs one: give a "
+                               f"file with one, or --gain-set NAME=K_P1,...,K_I{problem.n}")
+    else:
+        sets = (gain_set_from_option(value, problem.n),)
+    g, n = sets[0], problem.n
+    return (problem.replace(gains=Gains(g.k[:n], g.k[n:2 * n], g.k[2 * n:])),
+            f"{g.name} ({g.source})")
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -136,17 +175,21 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .report.outputs import write_simulation
 
     problem = _apply_horizon_overrides(load_problem(args.config), args)
+    problem, gain_set = _simulated_gains(problem, args)
     h = problem.horizon
     _progress(f"loaded {args.config}: {problem.robot.name}, n = {problem.n}, "
-              f"{problem.scheme_name}, t_f = {h.t_f:g} s, N = {h.N} (τ = {h.tau:.4g} s)")
+              f"{problem.scheme_name}, t_f = {h.t_f:g} s, N = {h.N} (τ = {h.tau:.4g} s); "
+              f"gains: {gain_set}")
     t0 = time.perf_counter()
-    try:
-        eigs = problem.check_stability()
-    except ValueError as err:  # UnstableStepError: say which file and horizon it was
-        raise type(err)(f"{args.config} (t_f = {h.t_f:g} s, N = {h.N}): {err}") from None
+    eigs = stability_checked(problem.check_stability, args,
+                             f"{args.config} (t_f = {h.t_f:g} s, N = {h.N})")
+    if eigs is None:  # the check was overridden: the eigenvalues are still reported
+        from .discretize.stability import loop_eigenvalues
+        eigs = {name: loop_eigenvalues(problem.loop, x, problem.k0) for name, x in
+                (("initial state", problem.x0), ("set-point", np.zeros(problem.loop.n_x)))}
     check_s = time.perf_counter() - t0
 
-    _progress("simulating the closed loop with the initial gains and φ = 0")
+    _progress("simulating the closed loop with these gains and φ = 0")
     t0 = time.perf_counter()
     traj = simulate(problem.scheme, problem.x0, problem.k0, n_steps=h.N)
     simulate_s = time.perf_counter() - t0
@@ -167,8 +210,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         "J_note": "J(k0, phi = 0; mu) of eq. (55); mu multiplies ||phi||^2, so at phi = 0 "
                   "the value is the same for every mu",
         "gains": problem.gains.as_dict(),
+        "gain_set": gain_set,
         "t_f": h.t_f, "N": h.N, "tau": h.tau, "scheme": problem.scheme_name,
-        "quadrature": problem.quadrature,
+        "quadrature": problem.quadrature, "filter_time": problem.filter_time,
         "robot": {"model": robot.name, "n": robot.n, "joint_types": list(robot.joint_types),
                   "parameters": robot.parameters()},
         "task": {"q0": problem.task.q0, "qd": problem.task.qd, "dq0": problem.task.dq0},
@@ -209,11 +253,54 @@ def paper_config() -> Path:
     return repo if repo.is_file() else Path(__file__).resolve().parent / "data" / PAPER_CONFIG
 
 
+def out_flags(parser: argparse.ArgumentParser) -> None:
+    """--out DIR and --force (write into a folder that already holds files)."""
+    parser.add_argument("--out", metavar="DIR", required=True,
+                        help="output folder (created; refused if it holds files, unless --force)")
+    parser.add_argument("--force", action="store_true",
+                        help="write into --out even if it holds files (same names are replaced)")
+
+
+def check_out(args: argparse.Namespace) -> None:
+    """Refuse an --out folder that holds files unless --force: runs must not mix silently."""
+    out = getattr(args, "out", None)
+    if out is None:
+        return
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"--out {out}: exists and is not a directory")
+    if out.is_dir() and not getattr(args, "force", False):
+        names = sorted(p.name + ("/" if p.is_dir() else "") for p in out.iterdir())
+        if names:
+            shown = ", ".join(names[:4]) + (f", … ({len(names)} entries)" if len(names) > 4 else "")
+            raise ValueError(f"--out {out}: the folder is not empty ({shown}), and this run's "
+                             f"files would mix with an earlier run's; choose a new folder, or "
+                             f"pass --force to write into it (files of the same name are "
+                             f"replaced)")
+
+
 def _horizon_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--N", metavar="N", type=int, default=None,
                         help="number of steps, overrides [horizon] N")
     parser.add_argument("--t-f", metavar="T", dest="t_f", type=float, default=None,
                         help="final time in s, overrides [horizon] t_f")
+    parser.add_argument("--no-stability-check", dest="no_stability_check", action="store_true",
+                        help="go on when the loop linearised at the initial state or the "
+                             "set-point is unstable (a warning is printed)")
+
+
+def stability_checked(check, args: argparse.Namespace, where: str):
+    """``check()`` (a stability check); with --no-stability-check its UnstableStepError becomes
+    a warning on stderr and None is returned."""
+    from .discretize import UnstableStepError
+
+    try:
+        return check()
+    except UnstableStepError as err:
+        if not getattr(args, "no_stability_check", False):
+            raise type(err)(f"{where}: {err}") from None
+        _progress(f"warning: --no-stability-check: going on although {where}: {err}")
+        return None
 
 
 def _command(module: str, name: str):
@@ -243,25 +330,34 @@ def build_parser() -> argparse.ArgumentParser:
                         help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     sim = sub.add_parser(
-        "simulate", help="simulate the closed loop with the config's gains and no faults",
+        "simulate", help="simulate the closed loop with the config's (or given) gains and no "
+                         "faults",
         description="Load CONFIG, check the discrete loop's stability, simulate with the initial "
-                    "gains and phi = 0, evaluate J(k0, phi = 0) (eq. 55) and write summary.json, "
-                    "trajectory.csv, positions.png, errors.png and torques.png into DIR.")
+                    "gains (or those of --gains/--gain-set) and φ = 0, evaluate J(k, φ = 0) "
+                    "(eq. 55), print a short table and write summary.json, trajectory.csv, "
+                    "positions.png, errors.png and torques.png into DIR.")
     sim.add_argument("config", metavar="CONFIG",
                      help="TOML problem file (e.g. examples/paper.toml)")
-    sim.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    out_flags(sim)
+    sim.add_argument("--gains", metavar="FILE", action="append", default=[],
+                     help="simulate the gains of this JSON file instead of [gains] (a tune "
+                          "result.json, {K_P, K_D, K_I}, or a file holding one named set)")
+    sim.add_argument("--gain-set", metavar="NAME=K_P1,...,K_In", dest="gain_set",
+                     action="append", default=[],
+                     help="simulate these 3n gains instead of [gains]: K_P of each joint, then "
+                          "K_D, then K_I")
     _horizon_flags(sim)
     sim.set_defaults(func=cmd_simulate)
 
     tune = sub.add_parser(
-        "tune", help="tune the PID gains by the min-max synthesis (mu-bisection, Newton)",
-        description="Load CONFIG, find the smallest L2-gain weight mu with a saddle point of the "
+        "tune", help="tune the PID gains by the min-max synthesis (μ-bisection, Newton)",
+        description="Load CONFIG, find the smallest L2-gain weight μ with a saddle point of the "
                     "game and its gains, and write result.json, report.md, the nominal and "
                     "worst-case trajectories and Figures 4-7 into DIR. Exit code 1 when the "
                     "synthesis did not converge (the files say why).")
     tune.add_argument("config", metavar="CONFIG",
                       help="TOML problem file (e.g. examples/paper.toml)")
-    tune.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    out_flags(tune)
     tune.add_argument("--preset", metavar="{" + ",".join(PRESETS) + "}", default="robust",
                       help="robust (default: uncertain initial state, cheap control) or paper "
                            "(Q = R = I, the paper's Problem 1)")
@@ -277,19 +373,21 @@ def build_parser() -> argparse.ArgumentParser:
                     "with every check passing, 1 when it did not (not converged or a check "
                     "failed), 2 for bad input. The paper preset (Q = R = I, the paper's "
                     "Problem 1 taken literally) is degenerate: its best gains are 'do nothing', "
-                    "so it is expected to end with 'no feasible mu'; it is reported for "
+                    "so it is expected to end with the status 'no feasible mu'; it is reported for "
                     "comparison and does not set the exit code.")
-    paper.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    out_flags(paper)
     _horizon_flags(paper)
     _validate_flags(paper)
     paper.set_defaults(func=_command("cli_tune", "cmd_paper"))
 
     # here: they import this module's helpers
     from .cli_evaluate import add_evaluate_parser
+    from .cli_list import add_list_parser
     from .cli_validate import add_validate_parser
 
     add_evaluate_parser(sub)
     add_validate_parser(sub)
+    add_list_parser(sub)
     return parser
 
 
@@ -302,6 +400,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exit_:  # argparse's own usage errors (2) and --help (0)
         return exit_.code if isinstance(exit_.code, int) else 2
     try:
+        check_out(args)
         return args.func(args)
     except (ValueError, TypeError, OSError) as err:
         # ConfigError, UnstableStepError, ScenarioError and GainSetError are ValueErrors;

@@ -14,7 +14,7 @@ import argparse
 import time
 from pathlib import Path
 
-from .cli import _apply_horizon_overrides, _version
+from .cli import _apply_horizon_overrides, _version, out_flags
 from .report.progress import ProgressPrinter
 
 __all__ = ["add_evaluate_parser", "cmd_evaluate"]
@@ -103,7 +103,7 @@ def add_evaluate_parser(sub) -> None:
                     "evaluation.json, evaluation.md and figures into DIR.")
     ev.add_argument("config", metavar="CONFIG",
                     help="TOML problem file (e.g. examples/paper.toml)")
-    ev.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    out_flags(ev)
     ev.add_argument("--gains", metavar="FILE", action="append", default=[],
                     help="JSON gains file: a tune result.json, {K_P, K_D, K_I[, name]}, or "
                          "{name: {K_P, K_D, K_I}} (an evaluation.json works too); NAME=FILE "

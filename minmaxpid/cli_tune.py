@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from . import cli
-from .cli import PRESETS, _apply_horizon_overrides, _fmt_vec, _progress, _version
+from .cli import PRESETS, _apply_horizon_overrides, _fmt_vec, _progress, _version, stability_checked
 from .report.progress import ProgressPrinter
 
 __all__ = ["cmd_paper", "cmd_tune"]
@@ -30,11 +30,8 @@ def _load_checked(config, args, presets):
     problem = _apply_horizon_overrides(load_problem(config), args)
     h = problem.horizon
     for preset in presets:
-        try:
-            Game.from_preset(problem, preset).problem.check_stability()
-        except ValueError as err:  # UnstableStepError: say which file, horizon and preset
-            raise type(err)(f"{config} (t_f = {h.t_f:g} s, N = {h.N}, preset {preset}): "
-                            f"{err}") from None
+        stability_checked(Game.from_preset(problem, preset).problem.check_stability, args,
+                          f"{config} (t_f = {h.t_f:g} s, N = {h.N}, preset {preset})")
     return problem
 
 

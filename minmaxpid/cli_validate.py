@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import _version
+from .cli import _version, out_flags
 from .cli_evaluate import _evaluation_options
 from .report.progress import ProgressPrinter
 
@@ -76,6 +76,12 @@ def load_result(path: str | Path, config: str | None = None):
         if not np.allclose(np.asarray(rp[key], dtype=float), mine, rtol=1e-12, atol=0):
             raise ValueError(f"RESULT {path}: its {key} differs from what {cfg} gives with the "
                              f"{record['preset']!r} preset: {rp[key]} against {mine.tolist()}")
+    tuned_T_f = float(rp.get("filter_time", 0.0))  # results before the filter had none
+    if tuned_T_f != game.problem.filter_time:
+        raise ValueError(f"RESULT {path}: it was tuned with the measurement filter filter_time = "
+                         f"{tuned_T_f:g} s, but {cfg} gives {game.problem.filter_time:g} s with "
+                         f"the {record['preset']!r} preset ([controller] filter_time): the gains "
+                         f"belong to the controller they were tuned for")
     worst = None
     if record.get("gains") and record.get("worst_case") and record.get("mu") is not None:
         wc = record["worst_case"]
@@ -331,7 +337,7 @@ def add_validate_parser(sub) -> None:
                     "validation.json, replay.png and the evaluation's files into DIR. Exit 1 "
                     "when the certificate is violated beyond the discretisation gap.")
     v.add_argument("result", metavar="RESULT.json", help="a tune result.json")
-    v.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    out_flags(v)
     v.add_argument("--config", metavar="CONFIG", default=None,
                    help="problem file (default: the one the result names)")
     v.add_argument("--gains", metavar="FILE", action="append", default=[],

@@ -16,6 +16,9 @@ Schema (tables and keys; ``*`` = required; every other key has the default shown
                   ("rectangle" | "ab4" | "rk4", "rectangle"; the running cost's rule,
                   docs/quadrature.md; "rk4" needs scheme "rk4")
     [weights]     Q, R (number, [n] diagonal or [n, n] matrix; 1.0 = the paper's identity)
+    [controller]  filter_time (s, 0.0): time constant T_f of the PID's first-order measurement
+                  filter; 0 = none, the paper's PID (docs/decisions.md, "A measurement filter";
+                  the paper preset always runs without it)
     [solver]      newton_tol (1e-4), bisection_tol (1e-3), max_newton_iterations (50),
                   max_bisection_steps (60), descent_iterations (20; 0 = no threshold descent)
     [evaluation]  settings of ``minmaxpid evaluate`` (see :class:`EvaluationSettings`; every key
@@ -66,6 +69,7 @@ _SCHEMA: dict[str, dict[str, Any]] = {
     "gains": {"K_P": _REQUIRED, "K_D": _REQUIRED, "K_I": _REQUIRED},
     "horizon": {"t_f": 2.0, "N": 2000, "scheme": "ab4", "quadrature": "rectangle"},
     "weights": {"Q": 1.0, "R": 1.0},
+    "controller": {"filter_time": 0.0},
     "solver": {"newton_tol": 1e-4, "bisection_tol": 1e-3, "max_newton_iterations": 50,
                "max_bisection_steps": 60, "descent_iterations": 20},
     # None = not set: `minmaxpid evaluate` then uses its own default (EvaluationSettings).
@@ -358,11 +362,13 @@ class _Builder:
         gains = self.gains(n)
         horizon, scheme, quadrature = self.horizon()
         weights = self.weights(n)
+        filter_time = self.number("[controller]", "filter_time",
+                                  self.get("controller", "filter_time"))
         solver = self.solver()
         self.settings = self.evaluation(n)
-        return self.wrap("", Problem, robot=robot, task=task, gains=gains, faults=faults,
+        return self.wrap("[controller]" if filter_time else "", Problem, robot=robot, task=task, gains=gains, faults=faults,
                          horizon=horizon, weights=weights, scheme_name=scheme, solver=solver,
-                         quadrature=quadrature)
+                         quadrature=quadrature, filter_time=filter_time)
 
 
 def _toml_quote(text: str) -> str:

@@ -113,6 +113,8 @@ class Problem:
         horizon: t_f, N.  weights: Q, R (identity = the paper's).  scheme: 'ab4' or 'rk4'.
         solver: tolerances.  quadrature: the objective's rule for the running cost,
             'rectangle' (the paper's left sum, eq. 55) or 'ab4' (4th order; docs/quadrature.md).
+        filter_time: T_f (s) of the controller's first-order measurement filter; 0 (default) =
+            none, the paper's PID (:class:`~minmaxpid.loop.ClosedLoop`).
     """
 
     robot: Robot
@@ -124,6 +126,7 @@ class Problem:
     scheme_name: str = "ab4"
     solver: SolverOptions = dataclasses.field(default_factory=SolverOptions)
     quadrature: str = "rectangle"
+    filter_time: float = 0.0
 
     def __post_init__(self):
         n = self.robot.n
@@ -137,7 +140,7 @@ class Problem:
             object.__setattr__(self, "weights", Weights.identity(n))
         if self.weights.Q.shape != (n, n):
             raise ValueError(f"Q and R must be {n}×{n}, got {self.weights.Q.shape}")
-        # Validates the scheme's name and the quadrature.
+        # Validates the scheme's name and the quadrature (and, through the loop, filter_time).
         make_scheme(self.scheme_name, self.loop, self.horizon.tau, self.quadrature)
 
     @property
@@ -147,7 +150,7 @@ class Problem:
     @cached_property
     def loop(self) -> ClosedLoop:
         """The closed loop f(x, k, φ) of (13)–(16)."""
-        return ClosedLoop(self.robot, self.task.qd, self.faults)
+        return ClosedLoop(self.robot, self.task.qd, self.faults, self.filter_time)
 
     @cached_property
     def scheme(self):
@@ -156,7 +159,7 @@ class Problem:
 
     @property
     def x0(self) -> np.ndarray:
-        """x0 = [q0 − q_d; q̇0; 0], [3n]."""
+        """x0 = [q0 − q_d; q̇0; 0] [3n]; with the filter also m = [q0 − q_d; q̇0] ([5n])."""
         return self.loop.initial_state(self.task.q0, self.task.dq0)
 
     @property

@@ -72,7 +72,9 @@ def test_summary_contents(short_run):
     for key in ("final_error", "max_abs_torque", "settling_time"):
         assert len(s[key]) == 3, key
     assert s["final_error_norm"] == pytest.approx(np.linalg.norm(s["final_error"]))
-    assert len(s["eigenvalues"]) == 9 and all(e["re"] < 0 for e in s["eigenvalues"])
+    # The file's PID reads through its 5 ms measurement filter: state [q̂; q̇; v; m_p; m_v].
+    assert s["filter_time"] == 0.005
+    assert len(s["eigenvalues"]) == 15 and all(e["re"] < 0 for e in s["eigenvalues"])
     assert s["config"] == PAPER and s["minmaxpid_version"]
     assert {"simulate_s", "total_s"} <= set(s["timing"])
     # Sum of the two parts of (55).
@@ -113,9 +115,13 @@ def test_full_horizon_run_and_stdout(tmp_path, capsys):
     assert data.shape == (2001, 16)
     assert s["J"] == pytest.approx(j_from_csv(out / "trajectory.csv", [np.pi / 2, 0.2, 0.1]),
                                    rel=1e-12)
-    assert f"J(k0, φ = 0) = {s['J']:.6g}" in captured.out
-    assert "μ plays no role" in captured.out
-    assert "loaded" in captured.err and "J(k0" not in captured.err
+    lines = captured.out.splitlines()
+    assert f"J(k, φ = 0) = {s['J']:.6g}" in captured.out and len(lines) == 11
+    assert max(map(len, lines)) < 130  # a short table, not one long line
+    assert lines[1] == "gains: initial (the config's [gains])"
+    assert lines[2].split() == ["joint", "1", "joint", "2", "joint", "3"]
+    assert lines[3].split() == ["K_P", "120", "100", "50"]  # eq. (98)
+    assert "loaded" in captured.err and "J(k" not in captured.err
 
 
 def test_python_dash_m(tmp_path):
@@ -126,7 +132,7 @@ def test_python_dash_m(tmp_path):
                              str(out), *SHORT], cwd=ROOT, env=env, capture_output=True,
                             text=True, timeout=120)
     assert result.returncode == 0, result.stderr
-    assert "J(k0, φ = 0) = " in result.stdout
+    assert "J(k, φ = 0) = " in result.stdout
     assert (out / "summary.json").is_file()
     bad = subprocess.run([sys.executable, "-m", "minmaxpid", "simulate", str(tmp_path / "x.toml"),
                           "--out", str(tmp_path / "o")], cwd=ROOT, env=env,
@@ -179,6 +185,65 @@ def test_bad_horizon_flag(tmp_path, capsys):
     message = run_bad(capsys, ["simulate", PAPER, "--out", str(out), "--t-f", "-1"])
     assert "--t-f -1.0" in message and "t_f must be a finite positive number" in message
     assert not out.exists()
+
+
+def test_simulate_runs_the_gains_of_a_file_or_an_option(tmp_path, capsys):
+    """--gains FILE / --gain-set replace [gains]; J is eq. (55) recomputed at those gains."""
+    gains = {"K_P": [100.0, 100.0, 90.0], "K_D": [20.0, 30.0, 90.0], "K_I": [1.0, 2.0, 40.0]}
+    (tmp_path / "g.json").write_text(json.dumps({**gains, "name": "mine"}))
+    problem = load_problem(PAPER).replace(horizon=Horizon(0.2, 200))
+    k = np.concatenate([gains["K_P"], gains["K_D"], gains["K_I"]])
+    J = float(objective(problem.scheme, problem.weights, problem.x0, k,
+                        np.zeros((200, problem.loop.n_phi)), 0.0))
+    flags = (["--gains", str(tmp_path / "g.json")],
+             ["--gain-set", "mine=" + ",".join(f"{v:g}" for v in k)])
+    for i, flag in enumerate(flags):
+        out = tmp_path / f"run{i}"
+        assert main(["simulate", PAPER, "--out", str(out), *SHORT, *flag]) == 0
+        s = json.loads((out / "summary.json").read_text())
+        assert s["gains"] == gains and s["gain_set"].startswith("mine (")
+        assert s["J"] == pytest.approx(J, rel=1e-12)
+    capsys.readouterr()
+    message = run_bad(capsys, ["simulate", PAPER, "--out", str(tmp_path / "two"), *SHORT,
+                               *flags[0], *flags[1]])
+    assert "simulate runs one gain set; got 2" in message and not (tmp_path / "two").exists()
+    message = run_bad(capsys, ["simulate", PAPER, "--out", str(tmp_path / "bad"),
+                               "--gain-set", "x=1,2,3"])
+    assert "--gain-set 'x=1,2,3': needs 3n = 9 numbers" in message
+
+
+def test_a_start_up_instability_gets_the_advice_that_applies_and_an_override(tmp_path, capsys):
+    """UR5 with 0.3 rad steps: unstable linearised at the initial state only, while every joint
+    meets K_P·K_D > m·K_I (M(q_d) diagonal): the advice names the linearisation, not Routh;
+    --no-stability-check runs it with a warning, and the run really stays bounded."""
+    text = (ROOT / "examples" / "ur5.toml").read_text()
+    old = "qd = [0.1, -1.47, 1.47, -1.47, -1.47, 0.1]"
+    assert text.count(old) == 1
+    config = tmp_path / "ur5_big.toml"
+    config.write_text(text.replace(old, "qd = [0.3, -1.27, 1.27, -1.27, -1.27, 0.3]"))
+    message = run_bad(capsys, ["simulate", str(config), "--out", str(tmp_path / "a"), *SHORT])
+    assert "linearised at the initial state is unstable" in message
+    assert "stable at the set-point and every joint meets K_P·K_D > m·K_I" in message
+    assert "--no-stability-check" in message and not (tmp_path / "a").exists()
+    out = tmp_path / "b"
+    assert main(["simulate", str(config), "--out", str(out), *SHORT, "--no-stability-check"]) == 0
+    assert "warning: --no-stability-check" in capsys.readouterr().err
+    s = json.loads((out / "summary.json").read_text())
+    assert max(e["re"] for e in s["eigenvalues_initial_state"]) > 0.0
+    assert max(e["re"] for e in s["eigenvalues"]) < 0.0
+    _, data = read_csv(out / "trajectory.csv")
+    assert np.all(np.isfinite(data)) and np.abs(data[:, 1:7]).max() < 3.0
+
+
+def test_out_must_be_empty_unless_force(tmp_path, capsys):
+    out = tmp_path / "used"
+    out.mkdir()
+    (out / "evaluation.json").write_text("{}")
+    message = run_bad(capsys, ["simulate", PAPER, "--out", str(out), *SHORT])
+    assert f"--out {out}: the folder is not empty (evaluation.json)" in message
+    assert "--force" in message and sorted(p.name for p in out.iterdir()) == ["evaluation.json"]
+    assert main(["simulate", PAPER, "--out", str(out), *SHORT, "--force"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == sorted([*SIMULATION_FILES, "evaluation.json"])
 
 
 def test_out_is_a_file(tmp_path, capsys):

@@ -182,7 +182,7 @@ def test_tune_result_unbounded_run_and_no_monte_carlo(tmp_path):
     (scenarios.parent / "other.toml").write_text(TINY.replace("my bias", "other"), "utf-8")
     try:
         report_evaluation._abnormal = with_a_failure
-        rc, _, stderr = run(["evaluate", PAPER, "--out", str(out), "--scenarios",
+        rc, _, stderr = run(["evaluate", PAPER, "--out", str(out), "--force", "--scenarios",
                              str(scenarios.parent / "other.toml"), "--t-f", "1.0"])
     finally:
         report_evaluation._abnormal = real

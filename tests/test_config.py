@@ -60,6 +60,9 @@ def test_paper_toml_is_the_papers_experiment():
     # Section 6.1 / docs/formulation.md §3: t_f = 2 s, N = 2000 (τ = 1 ms), AB4.
     assert (problem.horizon.t_f, problem.horizon.N, problem.scheme_name) == (2.0, 2000, "ab4")
     assert problem.horizon.tau == pytest.approx(1e-3, rel=1e-15)
+    # The paper's PID reads raw measurements; the file's measurement filter (5 ms) is the
+    # robust preset's, and the paper preset drops it (tests/test_consistent_game.py).
+    assert problem.filter_time == 0.005 and problem.loop.n_x == 15
     # Objective (47): Q = R = I.
     np.testing.assert_array_equal(problem.weights.Q, np.eye(3))
     np.testing.assert_array_equal(problem.weights.R, np.eye(3))
@@ -76,6 +79,7 @@ def test_optional_tables_take_the_papers_defaults():
     np.testing.assert_array_equal(problem.faults.F_p, np.eye(3))
     np.testing.assert_array_equal(problem.weights.R, np.eye(3))
     assert problem.solver.max_newton_iterations == 50
+    assert problem.filter_time == 0.0 and problem.loop.n_x == 9  # no [controller]: the paper's PID
 
 
 def test_planar_example_is_stable_and_settles():
@@ -116,7 +120,8 @@ def test_expression_in_a_file_names_key_and_text(tmp_path):
 # ------------------------------------------------------------------------ structure errors
 def test_unknown_table(tmp_path):
     path = edited(tmp_path, "[solver]", "[solvr]")
-    raises_config(path, "unknown table [solvr]", "valid tables: evaluation, faults, gains, horizon")
+    raises_config(path, "unknown table [solvr]",
+                  "valid tables: controller, evaluation, faults, gains, horizon")
 
 
 @pytest.mark.parametrize("table, anchor, key", [
@@ -127,6 +132,7 @@ def test_unknown_table(tmp_path):
     ("horizon", "t_f = 2.0", "tf"),
     ("weights", "Q = 1.0", "P0"),
     ("solver", "newton_tol = 1e-4", "tol"),
+    ("controller", "filter_time = 0.005", "T_f"),
 ])
 def test_unknown_key_in_each_table(tmp_path, table, anchor, key):
     path = edited(tmp_path, anchor, f"{anchor}\n{key} = 1")
@@ -216,6 +222,16 @@ def test_toml_syntax_error_names_the_line(tmp_path):
      ("[solver] newton_tol must be a number in (0, 1), got 0.0",)),
     ("max_bisection_steps = 60", "max_bisection_steps = 0",
      ("[solver] max_bisection_steps must be a positive integer",)),
+    # The measurement filter: a time constant ≥ 0 (a step too long for it is the stability
+    # check's, tests/test_stability.py).
+    ("filter_time = 0.005", "filter_time = -0.005",
+     ("[controller] filter_time must be a finite number of seconds >= 0", "-0.005")),
+    ("filter_time = 0.005", "filter_time = nan",
+     ("[controller] filter_time must be a finite number, got nan",)),
+    ("filter_time = 0.005", 'filter_time = "fast"',
+     ("[controller] filter_time = 'fast' is not a valid number",)),
+    ("filter_time = 0.005", "filter_time = true",
+     ("[controller] filter_time must be a number, got True",)),
 ])
 def test_bad_values_name_table_key_and_value(tmp_path, old, new, fragments):
     raises_config(edited(tmp_path, old, new), *fragments)

@@ -40,6 +40,10 @@ def test_robust_preset_is_the_consistent_game_and_paper_keeps_ab4():
     robust, paper = Game.from_preset(problem, "robust"), Game.from_preset(problem, "paper")
     assert (robust.problem.scheme.name, robust.problem.quadrature) == ("rk4", "rk4")
     assert (paper.problem.scheme.name, paper.problem.quadrature) == ("ab4", "rectangle")
+    # The measurement filter is the robust game's; the paper's loop has none.
+    assert (robust.problem.filter_time, paper.problem.filter_time) == (problem.filter_time, 0.0)
+    assert robust.problem.filter_time > 0 and robust.P0.shape == (15, 15)
+    assert paper.problem.loop.n_x == 9
 
 
 def test_rk4_objective_is_the_augmented_system_stepped_by_hand():
@@ -79,21 +83,24 @@ def _held_on_knots(N: int, t_f: float, values: np.ndarray) -> np.ndarray:
 
 def test_consistency_order_under_held_jumping_faults():
     """|J_N − J_continuous| ~ τ^p under a fault that jumps: p ≥ 3.5 for the robust game (RK4,
-    "rk4" quadrature), p ≈ 1 for the paper's AB4 with the left sum. Oracle: DOP853 (replay)."""
+    "rk4" quadrature), with and without the measurement filter, p ≈ 1 for the paper's AB4 with
+    the left sum. Oracle: DOP853 (replay), the simulator's own NumPy form of the filtered law."""
     t_f, sizes = 0.4, np.array([200, 400, 800])
     rng = np.random.default_rng(7)
     n_phi = 6
     values = 0.3 * rng.standard_normal((8, n_phi))  # 8 jumps of O(0.3) on every channel
     delta = 0.05 * rng.standard_normal(9)
     slopes = {}
-    for preset in ("robust", "paper"):
+    for preset, T_f in (("robust", 0.0), ("paper", 0.0), ("robust filtered", 0.01)):
         errors, state_errors = [], []
         for N in sizes:
             base = mmp.load_problem(EXAMPLES / "paper.toml").replace(
-                horizon=mmp.Horizon(t_f, int(N)))
-            p = Game.from_preset(base, preset).problem
+                horizon=mmp.Horizon(t_f, int(N)), filter_time=T_f)
+            p = Game.from_preset(base, preset.split()[0]).problem
+            assert p.filter_time == T_f
             phi = _held_on_knots(int(N), t_f, values)
-            r = replay(p, DAMPED, delta, phi, mu=1.0,
+            d = np.concatenate([delta, 0.05 * rng.standard_normal(6)]) if T_f else delta
+            r = replay(p, DAMPED, d, phi, mu=1.0,
                        options=SimulatorOptions(rtol=1e-13, atol=1e-15))
             assert r.status == "ok", r.reason
             errors.append(abs(r.J_discrete - r.J_continuous))
@@ -101,15 +108,19 @@ def test_consistency_order_under_held_jumping_faults():
         slopes[preset] = -np.polyfit(np.log2(sizes), np.log2(errors), 1)[0]
         slopes[preset + " states"] = -np.polyfit(np.log2(sizes), np.log2(state_errors), 1)[0]
     assert slopes["robust"] >= 3.5 and slopes["robust states"] >= 3.5, slopes
+    # The measurement filter (state 5n) in both the game and the independent simulator.
+    assert slopes["robust filtered"] >= 3.5 and slopes["robust filtered states"] >= 3.5, slopes
     assert slopes["paper"] < 2.0, slopes  # AB4 across jumps + the left sum: first order
 
 
-@pytest.fixture(scope="module")
-def small_rk4_game():
-    """The linear joint on N = 10 in the consistent game, at a generic point."""
+@pytest.fixture(scope="module", params=[0.0, 0.03], ids=["unfiltered", "filtered"])
+def small_rk4_game(request):
+    """The linear joint on N = 10 in the consistent game, at a generic point; without and
+    with the measurement filter (T_f = 0.03 s, state 5n)."""
     base = joint_game("robust")
     N = 10
-    game = Game(base.problem.replace(horizon=mmp.Horizon(0.1, N)), base.P0, "robust")
+    problem = base.problem.replace(horizon=mmp.Horizon(0.1, N), filter_time=request.param)
+    game = Game(problem, np.eye(problem.loop.n_x), "robust")
     p = game.problem
     assert (p.scheme.name, p.quadrature) == ("rk4", "rk4")
     rng = np.random.default_rng(0)
@@ -161,8 +172,8 @@ def test_grid_convergence_of_the_threshold_and_the_saddle():
     """The certified numbers do not move with N: the concavity threshold of fixed gains at
     N, 2N, 4N agrees to 0.5 % (measured 2e-4 relative here), and the saddle point of the linear
     joint at a fixed μ gives J* and gains at N and 2N within 1 %."""
-    thresholds = [concavity_threshold(paper_robust(0.3, N).problem, DAMPED, P0=np.eye(9),
-                                      rtol=1e-6) for N in (150, 300, 600)]
+    thresholds = [concavity_threshold(paper_robust(0.3, N).problem, DAMPED, P0=np.eye(15),
+                                      rtol=1e-6) for N in (150, 300, 600)]  # with its filter
     spread = (max(thresholds) - min(thresholds)) / min(thresholds)
     assert spread < 5e-3, thresholds
 

@@ -131,3 +131,19 @@ def test_ab4_and_rk4_never_share_compiled_code():
     x_ab4 = simulate(ab4, problem.x0, problem.k0, phi).x[-1]
     x_rk4 = simulate(rk4, problem.x0, problem.k0, phi).x[-1]
     assert np.abs(x_ab4 - x_rk4).max() > 1e-9  # two schemes, two answers (both ~1e-7 accurate)
+
+
+def test_a_step_too_long_for_the_measurement_filter_is_refused():
+    """The filter's pole −1/T_f is checked like the robot's: RK4 is stable for τ/T_f < 2.785
+    (its real-axis limit); τ/T_f = 4 is refused and really diverges, τ/T_f = 0.5 is accepted."""
+    T_f = 0.005
+    fast = Problem(CylindricalRobot(), TASK, K0, horizon=Horizon(0.2, 10), scheme_name="rk4",
+                   filter_time=T_f)
+    assert fast.loop.n_x == 15
+    with pytest.raises(UnstableStepError, match="increase N"):
+        fast.check_stability()
+    traj = simulate(fast.scheme, fast.x0, fast.k0, n_steps=10)
+    assert not np.all(np.abs(traj.x[-1]) < 1e2)
+    fine = fast.replace(horizon=Horizon(0.2, 80))
+    fine.check_stability()
+    assert np.all(np.abs(simulate(fine.scheme, fine.x0, fine.k0, n_steps=80).x) < 10.0)

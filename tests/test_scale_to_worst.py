@@ -152,9 +152,11 @@ def result(tmp_path_factory):
     record = {"status": "converged", "preset": "robust", "mu": 0.5, "J": 0.02,
               "problem": {"config": str(PAPER), "t_f": T_F, "N": N,
                           "Q": game.problem.weights.Q.tolist(),
-                          "R": game.problem.weights.R.tolist()},
+                          "R": game.problem.weights.R.tolist(),
+                          "filter_time": game.problem.filter_time},
               "gains": {"K_P": list(g.K_P), "K_D": list(g.K_D), "K_I": list(g.K_I)},
-              "worst_case": {"delta": [0.0] * 9, "phi_file": "trajectory_worst.csv",
+              "worst_case": {"delta": [0.0] * game.problem.loop.n_x,
+                             "phi_file": "trajectory_worst.csv",
                              "phi_columns": names}}
     path = base / "result.json"
     path.write_text(json.dumps(record))

@@ -137,7 +137,7 @@ def _slopes(errors):
 
 
 def test_replay_of_a_smooth_fault_agrees_at_fourth_order():
-    paper = mmp.load_problem("examples/paper.toml")
+    paper = mmp.load_problem("examples/paper.toml").replace(filter_time=0.0)  # the paper's PID
     delta = np.array([0.05, -0.03, 0.02, 0.1, 0.0, -0.1, 0.0, 0.0, 0.0])
     states, costs = [], []
     for N in (150, 300, 600):
@@ -153,7 +153,8 @@ def test_replay_of_a_smooth_fault_agrees_at_fourth_order():
 @pytest.mark.parametrize("scheme, low, high", [("rk4", 3.5, 4.6), ("ab4", 0.5, 1.6)])
 def test_replay_of_a_held_fault_with_jumps(scheme, low, high):
     """A rough held fault (what the game's φ* is like): RK4 keeps 4th order, AB4 drops to 1st."""
-    paper = mmp.load_problem("examples/paper.toml").replace(scheme_name=scheme)
+    paper = mmp.load_problem("examples/paper.toml").replace(scheme_name=scheme,
+                                                            filter_time=0.0)  # the paper's PID
     coarse = np.random.default_rng(7).normal(0.0, 0.01, (6, 6))  # held on 25 ms steps
     errors = []
     for refine in (16, 32, 64):
@@ -168,8 +169,11 @@ def test_replay_checks_its_input():
     paper = mmp.load_problem("examples/paper.toml").replace(horizon=mmp.Horizon(0.1, 100))
     with pytest.raises(ValueError, match=r"phi must be finite with shape \(100, 6\)"):
         replay(paper, paper.k0, None, np.zeros((99, 6)))
-    with pytest.raises(ValueError, match="delta must be 9 finite numbers"):
-        replay(paper, paper.k0, np.full(9, np.nan), np.zeros((100, 6)))
+    # The file's PID reads through its measurement filter: the state, and δ, have 5n = 15 entries.
+    with pytest.raises(ValueError, match="delta must be 15 finite numbers"):
+        replay(paper, paper.k0, np.full(15, np.nan), np.zeros((100, 6)))
+    with pytest.raises(ValueError, match="k must have 9 gains"):
+        replay(paper, np.ones(15), None, np.zeros((100, 6)))
     with pytest.raises(ValueError, match="interpolation must be one of"):
         replay(paper, paper.k0, None, np.zeros((100, 6)), interpolation="cubic")
     zero = Certificate(1.0, 0.0).check_energies(0.5, 0.0)  # a zero bound: relative = −inf

@@ -13,7 +13,8 @@ H_i = ∇²(λ_{i+1}ᵀ x_{i+1} + L_i), λ the costates. So no [n_x, n_w, n_w] t
   e = E (X, φ) (linear), the products p = k ∘ e (bilinear), u = −(p_P + p_D + p_I), and the
   robot g(y) = (M(q)⁻¹(u − C q̇), q̂ᵀQq̂ + uᵀRu) of y = (q̂, q̇, u) [3n], the one nonlinear node,
   whose g_y, g_yy come from one hyper-dual lift over the 3n(3n+1)/2 pairs of y. The Jacobians
-  in w follow by the chain rule (F_j = [q̇; a; e_P]).
+  in w follow by the chain rule (F_j = [q̇; a; r], r the controller's rates: v̇ = e_P, and the
+  measurement filter's ṁ when there is one, all linear in (X, φ)).
 * Backward (``rk4_contracted_hessians``), once λ is known: the adjoints of the nodes run from
   stage 4 to 1, and the Hessian is the sum of each curved node's curvature weighted by its
   adjoint, pushed through its input Jacobians (second-order adjoint; Griewank & Walther,
@@ -62,6 +63,13 @@ def _gain_input_matrix(loop):
         jnp.zeros(n_x + loop.n_phi))
 
 
+def _controller_rate_matrix(loop):
+    """G [n_x − 2n, n_x + n_phi] with r = G (x, φ): the Jacobian of ``loop.controller_rates``."""
+    n_x = loop.n_x
+    return jax.jacfwd(lambda v: loop.controller_rates(v[:n_x], v[n_x:]))(
+        jnp.zeros(n_x + loop.n_phi))
+
+
 def robot_node(loop, weights):
     """g(y) = (q̈, S) of y = (q̂, q̇, u) [3n] -> [n + 1]: the loop's one nonlinear node."""
     n = loop.n
@@ -86,7 +94,10 @@ def _forward_one(scheme, weights, mu, w):
     E = _gain_input_matrix(loop)
     eye_x = jnp.eye(n_x, n_w)
     K_w = jnp.eye(n_k, n_w, k=n_x)
-    e_phi_w = E[:, n_x:] @ jnp.eye(loop.n_phi, n_w, k=n_x + n_k)
+    phi_w = jnp.eye(loop.n_phi, n_w, k=n_x + n_k)
+    e_phi_w = E[:, n_x:] @ phi_w
+    G = _controller_rate_matrix(loop)
+    r_phi, r_phi_w = G[:, n_x:] @ phi, G[:, n_x:] @ phi_w
     g_of_y = robot_node(loop, weights)
 
     def rk_stage(carry, coef):
@@ -104,8 +115,8 @@ def _forward_one(scheme, weights, mu, w):
         y_w = jnp.concatenate([X_w[:2 * n], u_w])
         g, g_y, g_yy = jacobian_hessian(g_of_y, y)
         g_w = g_y @ y_w
-        F = jnp.concatenate([X[n:2 * n], g[:n], e[:n]])  # f = [q̇; q̈; v̇ = e_P]
-        F_w = jnp.concatenate([X_w[n:2 * n], g_w[:n], e_w[:n]])
+        F = jnp.concatenate([X[n:2 * n], g[:n], G[:, :n_x] @ X + r_phi])  # f = [q̇; q̈; r]
+        F_w = jnp.concatenate([X_w[n:2 * n], g_w[:n], G[:, :n_x] @ X_w + r_phi_w])
         carry = (x + c * tau * F, eye_x + c * tau * F_w, F_sum + b * F, F_w_sum + b * F_w,
                  S_sum + b * g[n], S_w_sum + b * g_w[n])
         return carry, (g_y, g_yy, y_w, e_w)
@@ -146,6 +157,7 @@ def _backward_one(scheme, mu, g_y, g_yy, y_w, e_w, k, lam):
     n_w = y_w.shape[-1]
     tau = scheme.tau
     E_x = _gain_input_matrix(loop)[:, :n_x]
+    G_x = _controller_rate_matrix(loop)[:, :n_x]
 
     def rk_stage(carry, inputs):  # stage j, from 4 down to 1 (a reversed scan)
         H, X_bar = carry  # X_bar: adjoint of X_{j+1}, fed back into F_j (zero after stage 4)
@@ -155,8 +167,9 @@ def _backward_one(scheme, mu, g_y, g_yy, y_w, e_w, k, lam):
         y_bar = g_y.T @ g_bar
         u_bar = y_bar[2 * n:]
         p_bar = -jnp.concatenate([u_bar, u_bar, u_bar])
-        e_bar = (k * p_bar).at[:n].add(F_bar[2 * n:])  # the products, and v̇ = e_P
-        X_bar = (E_x.T @ e_bar).at[:2 * n].add(y_bar[:2 * n]).at[n:2 * n].add(F_bar[:n])
+        e_bar = k * p_bar  # the products
+        X_bar = ((E_x.T @ e_bar + G_x.T @ F_bar[2 * n:])  # and the controller's linear rates
+                 .at[:2 * n].add(y_bar[:2 * n]).at[n:2 * n].add(F_bar[:n]))
         curv = jnp.einsum("c,cab->ab", g_bar, g_yy)
         H = H + y_w.T @ (curv @ y_w)
         cross = p_bar[:, None] * e_w  # ∂²(p̄ᵀ(k∘e)): the k rows against e's dependence

@@ -135,16 +135,17 @@ def _local_structured(scheme, weights, mu, z):
     else:  # "ab4": [S; P], weighted by w_i in stage_derivatives
         c, c_z, c_zz = (jnp.concatenate([S, P[None]]), jnp.concatenate([S_z, P_z[None]]),
                         jnp.concatenate([S_zz, P_zz[None]]))
-    # v̇ = q̂ + F_p φ_p: linear in z.
-    Fp = jnp.asarray(loop.faults.F_p)
-    v_dot = x[:n] + Fp @ phi[:loop.faults.s_p]
-    v_z = jnp.zeros((n, n_z)).at[:, :n].set(jnp.eye(n))
-    v_z = v_z.at[:, loop.n_x + loop.n_k:loop.n_x + loop.n_k + loop.faults.s_p].set(Fp)
+    # The controller's rates r (v̇ = e_P, and the filter's ṁ): linear in z.
+    def rates(zz):
+        xx, _, pp = _split_z(loop, zz)
+        return loop.controller_rates(xx, pp)
+
+    r, r_z = rates(z), jax.jacfwd(rates)(z)
     dq_z = jnp.eye(n, n_z, k=n)
-    val = jnp.concatenate([x[n:2 * n], a, v_dot, c])
-    jac = jnp.concatenate([dq_z, a_z, v_z, c_z])
-    zero = jnp.zeros((n, n_z, n_z))
-    hess = jnp.concatenate([zero, a_zz, zero, c_zz])
+    val = jnp.concatenate([x[n:2 * n], a, r, c])
+    jac = jnp.concatenate([dq_z, a_z, r_z, c_z])
+    hess = jnp.concatenate([jnp.zeros((n, n_z, n_z)), a_zz, jnp.zeros((r.shape[0], n_z, n_z)),
+                            c_zz])
     return val, jac, hess
 
 

@@ -100,7 +100,7 @@ class Trajectory:
     @property
     def v(self) -> np.ndarray:
         """Integrator states, [N+1, n]."""
-        return self.x[:, 2 * self.n:]
+        return self.x[:, 2 * self.n: 3 * self.n]
 
 
 def simulate(scheme, x0, k, phi=None, n_steps: int | None = None) -> Trajectory:

@@ -73,6 +73,27 @@ def max_stable_step(scheme_name: str, eigenvalues, tau_hi: float) -> float:
     return lo
 
 
+def _instability_advice(loop, k, where: str, stable_elsewhere: list[str]) -> str:
+    """The advice that applies: per-joint Routh (K_P·K_D > m_jj·K_I with m_jj of M(q_d)) when it
+    fails, else what the linearisation point says."""
+    n = loop.n
+    K_P, K_D, K_I = (np.asarray(k[i * n:(i + 1) * n]) for i in range(3))
+    m = np.diag(np.asarray(loop.robot.M(jnp.asarray(loop.q_d))))
+    failing = [j for j in range(n) if K_P[j] * K_D[j] <= m[j] * K_I[j]]
+    if failing:
+        return (f"joint(s) {', '.join(str(j + 1) for j in failing)} break the single-joint "
+                f"condition K_P·K_D > m·K_I (m = M(q_d)_jj); lower K_I or raise K_P, K_D there")
+    if where != "set-point" and "set-point" in stable_elsewhere:
+        return ("the loop is stable at the set-point and every joint meets K_P·K_D > m·K_I, so "
+                "this comes from linearising far from it: the start-up torque K_P q̂(0) acts "
+                "through the configuration-dependent M(q)⁻¹. That need not mean the motion "
+                "diverges; use a smaller step (q0 nearer q_d), or pass --no-stability-check to "
+                "run anyway (the simulator reports a run that leaves its bound as unbounded)")
+    return ("every joint meets K_P·K_D > m·K_I alone, so the coupling between joints through "
+            "M(q) destabilises it; lower K_I, or raise K_D, on the joints with the largest "
+            "off-diagonal inertia")
+
+
 def check_step(scheme, k, points: dict[str, np.ndarray], t_f: float) -> dict[str, np.ndarray]:
     """Refuse a step τ that makes the linearised discrete loop unstable.
 
@@ -91,10 +112,12 @@ def check_step(scheme, k, points: dict[str, np.ndarray], t_f: float) -> dict[str
         bad = [lam for lam in lams if lam.real > 1e-9]
         if bad:
             lam = max(bad, key=lambda l: l.real)
+            stable_elsewhere = [w for w, ls in eigs.items() if w != where
+                                and all(l.real <= 1e-9 for l in ls)]
             raise UnstableStepError(
                 f"the closed loop linearised at the {where} is unstable with these gains: "
-                f"eigenvalue λ = {lam:.4g} 1/s has a positive real part (for a joint of inertia "
-                f"m, a PID is stable when K_P·K_D > m·K_I); lower K_I or raise K_P, K_D")
+                f"eigenvalue λ = {lam:.4g} 1/s has a positive real part; "
+                + _instability_advice(scheme.loop, k, where, stable_elsewhere))
     for where, lams in eigs.items():
         for lam in lams:
             if lam.real < 0.0 and not scheme_stable(scheme.name, scheme.tau * lam):

@@ -11,6 +11,16 @@ k = [K_P; K_D; K_I] (diagonals, [3n]) and faults φ = [φ_p; φ_v] ([s_p + s_v])
 The D term uses the *measured* velocity (docs/formulation.md §2). Gravity is compensated with the true
 q, as (13)–(15) do: g cancels exactly and only M and C enter the loop. The calling convention is
 ``loop(x, k, phi) -> (ẋ, u)``, a pure function of JAX arrays (jit, vmap, autodiff, hyper-dual).
+
+**Measurement filter** (beyond the paper; docs/decisions.md, "A measurement filter"). With a
+filter time constant T_f > 0 the controller reads its sensors through a first-order low-pass,
+as industrial PIDs do (Åström & Hägglund, "Advanced PID Control", 2006, §3.4), and the state
+grows by the filter's outputs m = [m_p; m_v] ([2n]):
+
+    ṁ_p = (q̂ + F_p φ_p − m_p)/T_f,   ṁ_v = (q̇ + F_v φ_v − m_v)/T_f,
+    u   = −K_P m_p − K_D m_v − K_I v,   v̇ = m_p,                 x = [q̂; q̇; v; m_p; m_v].
+
+A fault then has no direct feed-through to the torque. T_f = 0 is the paper's loop exactly.
 """
 
 from __future__ import annotations
@@ -33,15 +43,17 @@ class ClosedLoop:
         robot: the manipulator (n joints).
         q_d: [n] desired constant joint position (rad / m).
         faults: where the fault channels enter the readings.
+        filter_time: T_f (s) of the measurement filter; 0 (default) = none, the paper's loop.
     """
 
     robot: Robot
     q_d: np.ndarray
     faults: FaultModel
+    filter_time: float = 0.0
 
     # Equal by value, so that identical problems share compiled code (jit static arguments).
     def _key(self):
-        return (self.robot, np.asarray(self.q_d).tobytes(), self.faults)
+        return (self.robot, np.asarray(self.q_d).tobytes(), self.faults, self.filter_time)
 
     def __eq__(self, other):
         return type(other) is type(self) and self._key() == other._key()
@@ -57,8 +69,14 @@ class ClosedLoop:
             raise ValueError(f"qd must be finite, got {q_d.tolist()}")
         if self.faults.n != self.robot.n:
             raise ValueError(f"F_p and F_v must have {self.robot.n} rows, got {self.faults.n}")
+        T_f = self.filter_time
+        if isinstance(T_f, bool) or not isinstance(T_f, (int, float, np.floating)) \
+                or not np.isfinite(T_f) or T_f < 0:
+            raise ValueError(f"filter_time must be a finite number of seconds >= 0 (0 = no "
+                             f"filter), got {T_f!r}")
         q_d.setflags(write=False)
         object.__setattr__(self, "q_d", q_d)
+        object.__setattr__(self, "filter_time", float(T_f))
 
     # Sizes ---------------------------------------------------------------------------------
     @property
@@ -67,9 +85,14 @@ class ClosedLoop:
         return self.robot.n
 
     @property
+    def filtered(self) -> bool:
+        """Whether the controller reads its sensors through the measurement filter."""
+        return self.filter_time > 0.0
+
+    @property
     def n_x(self) -> int:
-        """State dimension, 3n: x = [q̂; q̇; v]."""
-        return 3 * self.robot.n
+        """State dimension: 3n, x = [q̂; q̇; v]; 5n with the filter, x = [q̂; q̇; v; m_p; m_v]."""
+        return (5 if self.filtered else 3) * self.robot.n
 
     @property
     def n_k(self) -> int:
@@ -83,28 +106,54 @@ class ClosedLoop:
 
     # State helpers -------------------------------------------------------------------------
     def split_state(self, x):
-        """x [3n] -> (q̂, q̇, v), each [n]."""
+        """x [n_x] -> (q̂, q̇, v), each [n] (the filter's outputs are ``filter_state``)."""
         n = self.n
-        return x[:n], x[n:2 * n], x[2 * n:]
+        return x[:n], x[n:2 * n], x[2 * n:3 * n]
+
+    def filter_state(self, x):
+        """x [5n] -> (m_p, m_v), each [n]: the filtered readings."""
+        n = self.n
+        return x[3 * n:4 * n], x[4 * n:5 * n]
 
     def initial_state(self, q0, dq0=None, v0=None) -> np.ndarray:
-        """x0 = [q0 − q_d; q̇0; v0] (q̇0 = v0 = 0 unless given), [3n]."""
+        """x0 = [q0 − q_d; q̇0; v0] (q̇0 = v0 = 0 unless given), [3n]; with the filter, its
+        outputs start at the fault-free readings, m_p = q0 − q_d and m_v = q̇0 ([5n])."""
         n = self.n
         q0 = np.asarray(q0, dtype=np.float64).reshape(-1)
         dq0 = np.zeros(n) if dq0 is None else np.asarray(dq0, dtype=np.float64).reshape(-1)
         v0 = np.zeros(n) if v0 is None else np.asarray(v0, dtype=np.float64).reshape(-1)
-        return np.concatenate([q0 - self.q_d, dq0, v0])
+        parts = [q0 - self.q_d, dq0, v0] + ([q0 - self.q_d, dq0] if self.filtered else [])
+        return np.concatenate(parts)
 
     # The loop ------------------------------------------------------------------------------
-    def gain_inputs(self, x, phi):
-        """e = [q̂ + F_p φ_p; q̇ + F_v φ_v; v], what K_P, K_D, K_I multiply in (13): [3n].
-
-        Linear in (x, φ); the PID torque is u = −(e_P K_P + e_D K_D + e_I K_I) elementwise, and
-        the integrator's input (16) is v̇ = e_P.
-        """
-        q_hat, dq, v = self.split_state(x)
+    def readings(self, x, phi):
+        """The sensors' readings of (q̂, q̇): [q̂ + F_p φ_p; q̇ + F_v φ_v], [2n]."""
+        q_hat, dq, _ = self.split_state(x)
         dp, dv = self.faults.offsets(phi)
-        return jnp.concatenate([q_hat + dp, dq + dv, v])
+        return jnp.concatenate([q_hat + dp, dq + dv])
+
+    def gain_inputs(self, x, phi):
+        """e = [e_P; e_D; e_I], what K_P, K_D, K_I multiply in (13): [3n].
+
+        e = [q̂ + F_p φ_p; q̇ + F_v φ_v; v], or [m_p; m_v; v] with the filter. Linear in (x, φ);
+        the PID torque is u = −(e_P K_P + e_D K_D + e_I K_I) elementwise, and the integrator's
+        input (16) is v̇ = e_P.
+        """
+        _, _, v = self.split_state(x)
+        if self.filtered:
+            m_p, m_v = self.filter_state(x)
+            return jnp.concatenate([m_p, m_v, v])
+        return jnp.concatenate([self.readings(x, phi), v])
+
+    def controller_rates(self, x, phi):
+        """The controller's own state rates: v̇ = e_P [n], and with the filter also
+        ṁ = (readings − m)/T_f [2n]. Linear in (x, φ)."""
+        n = self.n
+        v_dot = self.gain_inputs(x, phi)[:n]
+        if not self.filtered:
+            return v_dot
+        m = jnp.concatenate(self.filter_state(x))
+        return jnp.concatenate([v_dot, (self.readings(x, phi) - m) / self.filter_time])
 
     def pid(self, x, k, phi):
         """PID torque u (without gravity compensation), eq. (13): [n]."""
@@ -113,16 +162,15 @@ class ClosedLoop:
         return -(p[:n] + p[n:2 * n] + p[2 * n:])
 
     def __call__(self, x, k, phi):
-        """f(x, k, φ) -> (ẋ [3n], u [n]), eqs. (13)–(16)."""
+        """f(x, k, φ) -> (ẋ [n_x], u [n]), eqs. (13)–(16) (and the filter's rates)."""
         q_hat, dq, _ = self.split_state(x)
         q = q_hat + jnp.asarray(self.q_d)
         u = self.pid(x, k, phi)
         ddq = spd_solve(self.robot.M(q), u - self.robot.Cqd(q, dq))
-        dp, _ = self.faults.offsets(phi)
-        return jnp.concatenate([dq, ddq, q_hat + dp]), u
+        return jnp.concatenate([dq, ddq, self.controller_rates(x, phi)]), u
 
     def rhs(self, x, k, phi):
-        """ẋ only, [3n]."""
+        """ẋ only, [n_x]."""
         return self(x, k, phi)[0]
 
     def applied_torque(self, x, k, phi):

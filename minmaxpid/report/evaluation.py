@@ -47,7 +47,8 @@ __all__ = ["SAMPLE_KEYS", "SCHEMA", "build_evaluation", "channel_labels", "evalu
 SCHEMA = "minmaxpid.evaluation/1"
 FIXED_FILES = ("evaluation.json", "evaluation.md", "montecarlo.png", "montecarlo_by_class.png")
 #: What each Monte Carlo draw keeps (the lists per joint and channel are left out).
-SAMPLE_KEYS = (*METRICS, "bounded", "status", "reason")
+SAMPLE_KEYS = (*METRICS, "peak_error", "peak_torque", "steady_state_error", "bounded", "status",
+               "reason")
 
 
 def slugs(names: Iterable[str]) -> dict[str, str]:
@@ -196,15 +197,15 @@ def build_evaluation(tmp: Path, evaluation: "Evaluation", record: Mapping[str, A
         responses = {g.name: evaluation.responses[(s.name, g.name)] for g in evaluation.gain_sets}
         plot_scenario_responses(responses, tmp / files["scenarios"][s.name],
                                 joint_types=joint_types, channel_labels=labels,
-                                title=f"Position errors under “{s.name}” ({s.fault_class}) — "
-                                      f"{robot}")
+                                title=f"“{s.name}” ({s.fault_class}): what the fault did "
+                                      f"— {robot}")
     mc = clean["monte_carlo"]
     if mc is not None:
         what = f"{mc['samples']} draws, seed {mc['seed']}"
-        plot_montecarlo(mc["metrics"], tmp / "montecarlo.png",
+        plot_montecarlo(mc["metrics"], tmp / "montecarlo.png", joint_types=joint_types,
                         title=f"Monte Carlo ({what}) — {robot}")
         plot_montecarlo_by_class(mc["metrics"], [s["class"] for s in mc["scenarios"]],
-                                 tmp / "montecarlo_by_class.png",
+                                 tmp / "montecarlo_by_class.png", joint_types=joint_types,
                                  title=f"Monte Carlo by fault class ({what}) — {robot}")
     (tmp / "evaluation.md").write_text(evaluation_markdown(clean), encoding="utf-8")
 

@@ -70,7 +70,7 @@ def _figure(rows: int, cols: int = 1, title: str = "") -> tuple[Figure, np.ndarr
     fig = Figure(figsize=(_PANEL_SIZE[0] * (1.0 if cols == 1 else 0.8 * cols),
                           0.9 + _PANEL_SIZE[1] * rows), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)  # an explicit canvas: no pyplot, no global backend switch
-    axes = np.atleast_2d(fig.subplots(rows, cols, sharex=True, squeeze=False))
+    axes = np.atleast_2d(fig.subplots(rows, cols, sharex="col", squeeze=False))
     if title:
         fig.suptitle(title, fontsize=12, fontweight="bold")
     for ax in axes.flat:
@@ -132,34 +132,69 @@ def plot_positions(traj: "Trajectory", path: str | os.PathLike, *,
     return _finish(fig, axes, path)
 
 
+def _legend_outside(ax) -> None:
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8,
+              framealpha=0.9)
+
+
 def plot_errors(traj: "Trajectory", path: str | os.PathLike, *,
                 joint_types: Sequence[str] | None = None,
                 title: str = "Position errors", label: str | None = None,
                 overlay: Mapping[str, "Trajectory"] | None = None) -> Figure:
-    """Position errors q̂_j(t) = q_j(t) − q_dj, one panel per joint (paper's Figure 5).
+    """Position errors q̂_j(t) = q_j(t) − q_dj, one row per joint (paper's Figure 5): the whole
+    response on the left, and on the right a zoom on the settling band ±2 % of |q̂_j(0)| (the
+    band of the summary's settling times) over the second half of the horizon, where a step of
+    the paper's size would otherwise hide it. Legends sit right of the panels.
 
-    A shaded band marks ±2 % of the initial error of ``traj`` (the settling band of the summary).
     ``label``, ``overlay``: as for :func:`plot_positions`.
     """
     n = traj.n
     units = _units(joint_types, n, 0)
     others = _overlays(overlay, n)
-    fig, axes = _figure(n, title=title)
+    fig, axes = _figure(n, 2, title=title)
+    fig.set_size_inches(11.5, fig.get_figheight())
     q_hat = traj.q_hat
-    for j, ax in enumerate(axes[:, 0]):
+    t_zoom = traj.t[0] + 0.5 * (traj.t[-1] - traj.t[0])
+    for j in range(n):
         band = 0.02 * abs(q_hat[0, j])
-        if band > 0.0:
-            ax.axhspan(-band, band, color="#27ae60", alpha=0.15, linewidth=0,
-                       label="±2 % of the initial error")
-        ax.axhline(0.0, color="0.3", linewidth=0.8)
-        for name, other, style in others:
-            ax.plot(other.t, other.q_hat[:, j], label=name, **style)
-        ax.plot(traj.t, q_hat[:, j], label=label or f"$\\hat q_{{{j + 1}}}$", **_LINE)
-        ax.set_ylabel(f"$\\hat q_{{{j + 1}}}$ ({units[j]})", fontsize=9.5)
-        ax.set_title(f"{_joint_label(j, joint_types)}: final error {q_hat[-1, j]:.3g} {units[j]}",
-                     fontsize=9.5, loc="left")
-        ax.legend(loc="best", fontsize=8, framealpha=0.9)
+        lines = [(name, other, style) for name, other, style in others]
+        lines.append((label or f"$\\hat q_{{{j + 1}}}$", traj, _LINE))
+        for col, ax in enumerate(axes[j]):
+            if band > 0.0:
+                ax.axhspan(-band, band, color="#27ae60", alpha=0.25, linewidth=0,
+                           label="±2 % of the initial error")
+            ax.axhline(0.0, color="0.3", linewidth=0.8)
+            for name, tr, style in lines:
+                keep = tr.t >= t_zoom if col == 1 else slice(None)
+                ax.plot(tr.t[keep], tr.q_hat[keep, j], label=name, **style)
+            ax.set_ylabel(f"$\\hat q_{{{j + 1}}}$ ({units[j]})", fontsize=9.5)
+        zoom = axes[j, 1]
+        late = np.concatenate([tr.q_hat[tr.t >= t_zoom, j] for _, tr, _ in lines])
+        reach = max(3.0 * band, float(np.abs(late).max()) if late.size else 0.0) or 1e-3
+        zoom.set_ylim(-1.1 * reach, 1.1 * reach)
+        zoom.set_xlim(t_zoom, traj.t[-1])
+        zoom.set_title(f"zoom, t ≥ {t_zoom:.3g} s: band ±{band:.3g} {units[j]}" if band > 0
+                       else f"zoom, t ≥ {t_zoom:.3g} s", fontsize=9.5, loc="left")
+        axes[j, 0].set_title(f"{_joint_label(j, joint_types)}: final error {q_hat[-1, j]:.3g} "
+                             f"{units[j]}", fontsize=9.5, loc="left")
+        if j == 0:
+            _legend_outside(zoom)
     return _finish(fig, axes, path)
+
+
+def _clip_transient(ax, t: np.ndarray, values: Sequence[np.ndarray]) -> str:
+    """Scale the y-axis to t after the first 5 % of the horizon when an initial spike would
+    flatten the rest; returns what to add to the panel's title then ("" otherwise)."""
+    t_cut = t[0] + 0.05 * (t[-1] - t[0])
+    later = t >= t_cut
+    tail = np.concatenate([v[later] for v in values])
+    full = np.concatenate(values)
+    if not tail.size or np.abs(full).max() <= 2.0 * max(np.abs(tail).max(), 1e-12):
+        return ""
+    lo, hi = min(float(tail.min()), 0.0), max(float(tail.max()), 0.0)
+    pad = 0.08 * (hi - lo) or 1.0
+    ax.set_ylim(lo - pad, hi + pad)
+    return f" (axis scaled to t ≥ {t_cut:.3g} s: the start-up peak is off the scale)"
 
 
 def plot_torques(traj: "Trajectory", path: str | os.PathLike, *,
@@ -168,25 +203,33 @@ def plot_torques(traj: "Trajectory", path: str | os.PathLike, *,
                  overlay: Mapping[str, "Trajectory"] | None = None) -> Figure:
     """Applied effort τ_j(t) = u_j + g_j(q) (PID plus gravity compensation, eq. 11; Figure 6).
 
+    When the start-up peak is more than twice the largest effort after the first 5 % of the
+    horizon, the y-axis shows the rest and the peak is written on the panel.
     ``label``, ``overlay``: as for :func:`plot_positions` (the title's peak is that of ``traj``).
     """
     n = traj.n
     units = _units(joint_types, n, 2)
     others = _overlays(overlay, n)
     fig, axes = _figure(n, title=title)
+    if others or label:
+        fig.set_size_inches(9.0, fig.get_figheight())
     for j, ax in enumerate(axes[:, 0]):
         ax.axhline(0.0, color="0.3", linewidth=0.8)
         for name, other, style in others:
             ax.plot(other.t, other.tau[:, j], label=name, **style)
         ax.plot(traj.t, traj.tau[:, j], label=label, **_LINE)
-        if others or label:
-            ax.legend(loc="best", fontsize=8, framealpha=0.9)
+        if (others or label) and j == 0:
+            _legend_outside(ax)
         force = joint_types is not None and joint_types[j] == PRISMATIC
         symbol = "F" if force else "\\tau"
         ax.set_ylabel(f"${symbol}_{{{j + 1}}}$ ({units[j]})", fontsize=9.5)
-        peak = np.abs(traj.tau[:, j]).max()
+        i = int(np.argmax(np.abs(traj.tau[:, j])))
+        same_grid = [o.tau[:, j] for _, o, _ in others if o.t.shape == traj.t.shape
+                     and np.array_equal(o.t, traj.t)]
+        clipped = _clip_transient(ax, traj.t, [*same_grid, traj.tau[:, j]])
         ax.set_title(f"{_joint_label(j, joint_types)}: peak |{'force' if force else 'torque'}| "
-                     f"{peak:.4g} {units[j]}", fontsize=9.5, loc="left")
+                     f"{abs(traj.tau[i, j]):.4g} {units[j]} at t = {traj.t[i]:.3g} s{clipped}",
+                     fontsize=9.5, loc="left")
     return _finish(fig, axes, path)
 
 

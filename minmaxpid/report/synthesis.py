@@ -147,7 +147,7 @@ def _problem(synthesis: "Synthesis", config: str | None) -> dict[str, Any]:
                                         "joint_types": list(robot.joint_types),
                                         "parameters": robot.parameters()},
             "N": h.N, "t_f": h.t_f, "tau": h.tau, "scheme": p.scheme_name,
-            "quadrature": p.quadrature,
+            "quadrature": p.quadrature, "filter_time": p.filter_time,
             "task": {"q0": p.task.q0, "qd": p.task.qd, "dq0": p.task.dq0},
             "faults": {"F_p": p.faults.F_p, "F_v": p.faults.F_v,
                        "channels": p.faults.channel_names()},
@@ -179,7 +179,8 @@ def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Traject
         delta_energy = float(s.delta @ (game.P0_array @ s.delta))
         perf = response_metrics(trajectories["worst"], p.weights, p.quadrature, p.scheme)["J"]
         worst = {"delta": s.delta, "delta_q_hat": s.delta[:n], "delta_dq": s.delta[n:2 * n],
-                 "delta_v": s.delta[2 * n:], "phi_file": CSV["worst"],
+                 "delta_v": s.delta[2 * n:3 * n], "delta_filter": s.delta[3 * n:],
+                 "phi_file": CSV["worst"],
                  "phi_columns": p.faults.channel_names(),
                  "phi_max_abs": np.abs(s.phi).max(axis=0),
                  "phi_energy": phi_energy, "delta_energy": delta_energy,

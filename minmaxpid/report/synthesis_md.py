@@ -100,11 +100,20 @@ def _solved(r: Mapping[str, Any]) -> list[str]:
             ["horizon", f"t_f = {fmt(p['t_f'], 'g')} s, N = {p['N']}, τ = "
                         f"{fmt(p['tau'] * 1e3, '.4g')} ms, {p['scheme']}"],
             ["task", f"q0 = {fmt_vec(p['task']['q0'])}, q_d = {fmt_vec(p['task']['qd'])}"],
+            ["controller", _controller(p.get("filter_time", 0.0))],
             ["initial gains", f"K_P = {fmt_vec(g['K_P'], 'g')}, K_D = {fmt_vec(g['K_D'], 'g')}, "
                               f"K_I = {fmt_vec(g['K_I'], 'g')}"],
             ["tolerances", ", ".join(f"{k} = {v}" for k, v in p["solver"].items())],
             ["config", f"`{p['config']}`" if p["config"] else "n/a"],
         ]), ""]
+
+
+def _controller(T_f: float) -> str:
+    if not T_f:
+        return "PID on the raw readings (eq. 13; no measurement filter)"
+    return (f"PID on readings filtered by 1/(1 + {fmt(T_f * 1e3, 'g')} ms · s) (corner "
+            f"{fmt(1.0 / (2 * math.pi * T_f), '.3g')} Hz): the gains hold for this "
+            "controller, filter included")
 
 
 def _result(r: Mapping[str, Any]) -> list[str]:

@@ -152,6 +152,8 @@ def _initial_info(game: Game) -> dict:
     Fp, Fv = np.asarray(p.faults.F_p), np.asarray(p.faults.F_v)
     feed = np.hstack([k0[:n, None] * Fp, k0[n:2 * n, None] * Fv])  # ∂u/∂φ at the last stage
     feedthrough = float(np.linalg.norm(feed, 2) ** 2 * np.linalg.eigvalsh(p.weights.R).max())
+    if p.loop.filtered:  # the filter leaves a fault no direct path to the torque
+        feedthrough = 0.0
     prop1 = check_proposition1(p)
     return {"gains": k0.tolist(), "feedthrough_bound": feedthrough,
             "proposition1_mu_lower": prop1.mu_lo, "proposition1": prop1}

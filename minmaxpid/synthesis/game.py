@@ -7,12 +7,15 @@ P0 is given, an offset δ [3n] of the whole initial state (position error, veloc
 P0 = None is the paper's Problem 1 (no initial-state player, δ ≡ 0).
 
 Presets (docs/formulation.md §10):
-* ``paper``: Q = I, R = I, no δ — exactly the paper's Problem 1, degenerate or not (§9).
+* ``paper``: Q = I, R = I, no δ, no measurement filter — exactly the paper's Problem 1,
+  degenerate or not (§9).
 * ``robust`` (default): Q = I, R = r·diag(1/ū_j²) (Bryson's rule with the effort limits ū_j;
   ū_j = 1 where the robot gives none, so the paper's robot gets R = r·I), r = 10⁻⁴, P0 = I,
   on the consistent discretisation: scheme RK4 with φ held per step and quadrature "rk4" (the
   cost on the RK4 stages), whatever the problem's own scheme (docs/decisions.md, "A game
   consistent with the continuous loop"). The paper preset keeps the problem's scheme (AB4).
+  The robust game keeps the problem's measurement filter (``filter_time``; docs/decisions.md,
+  "A measurement filter").
 
 ``game_objective`` / ``game_gradient`` / ``dense_hessian`` are the plain JAX autodiff forms of
 the game: the reference for the structured Newton step (tests, benchmark) and the merit of the
@@ -71,13 +74,14 @@ class Game:
         """``paper`` or ``robust`` applied to a problem (its own Q, R are replaced)."""
         n = problem.n
         if preset == "paper":
-            return cls(problem.replace(weights=Weights.identity(n)), None, "paper")
+            return cls(problem.replace(weights=Weights.identity(n), filter_time=0.0), None, "paper")
         if preset == "robust":
             weights = Weights(np.eye(n), bryson_R(problem.robot))
             # The consistent game: one-step RK4 with φ held per step and the cost on the RK4
             # stages, 4th order for every fault the maximiser may choose (docs/decisions.md).
             return cls(problem.replace(weights=weights, scheme_name=ROBUST_SCHEME,
-                                       quadrature=ROBUST_SCHEME), np.eye(3 * n), "robust")
+                                       quadrature=ROBUST_SCHEME),
+                       np.eye(problem.loop.n_x), "robust")
         raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
 
     @property

@@ -289,6 +289,11 @@ def check_proposition1(problem, mu: float | None = None, *, k=None, trajectory=N
     D = np.hstack([np.diag(K_P) @ np.asarray(problem.faults.F_p), np.diag(K_D) @ F_v])
     feedthrough = float(np.linalg.norm(D, 2)) ** 2 if D.size else 0.0
     notes = NOTES[:-1] + (NOTES[-1].format(feedthrough=feedthrough),)
+    if problem.loop.filtered:
+        notes += (f"The paper's Proposition 1 is about the unfiltered PID; this problem's PID reads "
+                  f"filtered measurements (T_f = {problem.filter_time:g} s), so (19)-(23) describe "
+                  f"the loop without its filter and the feed-through above is not this loop's "
+                  f"(it has none).",)
 
     w0 = (c.c1 + c.d1 * float(np.linalg.norm(q[0]))) * float(np.linalg.norm(q_hat[0]))
     return Proposition1Report(

@@ -242,8 +242,8 @@ def falsify(problem, k, certificate: Certificate, *, delta_box=None, phi_start=N
     options = FalsifyOptions() if options is None else options
     n_x, n_phi = problem.loop.n_x, problem.loop.n_phi
     k = np.asarray(k, dtype=np.float64).reshape(-1)
-    if k.shape != (n_x,) or not np.all(np.isfinite(k)):
-        raise ValueError(f"k must be {n_x} finite gains, got shape {k.shape}")
+    if k.shape != (problem.loop.n_k,) or not np.all(np.isfinite(k)):
+        raise ValueError(f"k must be {problem.loop.n_k} finite gains, got shape {k.shape}")
     peaks = certificate.phi_peak
     if peaks is None or np.shape(peaks) != (n_phi,) or not np.all(np.isfinite(peaks)) \
             or np.any(np.asarray(peaks) < 0):

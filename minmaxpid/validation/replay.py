@@ -141,9 +141,9 @@ def replay(problem, k, delta=None, phi=None, *, mu: float = 0.0, P0=None,
 
     Args:
         problem: robot, task, fault model, horizon (N, t_f), scheme and weights (Q, R of the
-            game: they define z).  k: [3n] gains.  delta: [3n] offset of x̄0 (default 0).
+            game: they define z).  k: [3n] gains.  delta: [n_x] offset of x̄0 (default 0).
         phi: [N, n_phi] fault samples (ignored when ``signal`` is given).
-        mu: the game's μ (for J).  P0: [3n, 3n] (for δᵀP0δ; default I when δ ≠ 0).
+        mu: the game's μ (for J).  P0: [n_x, n_x] (for δᵀP0δ; default I when δ ≠ 0).
         interpolation: how the continuous φ(t) is read from the samples.
         signal: a smooth fault fn(t [T]) -> [T, n_phi]; then φ_i = fn(t_i).
         options: simulator settings (default rtol 1e-10).
@@ -153,8 +153,8 @@ def replay(problem, k, delta=None, phi=None, *, mu: float = 0.0, P0=None,
     h, loop = problem.horizon, problem.loop
     N, n_x, n_phi = h.N, loop.n_x, loop.n_phi
     k = np.asarray(k, dtype=np.float64).reshape(-1)
-    if k.shape != (n_x,):
-        raise ValueError(f"k must have {n_x} gains, got shape {k.shape}")
+    if k.shape != (loop.n_k,):
+        raise ValueError(f"k must have {loop.n_k} gains, got shape {k.shape}")
     delta = np.zeros(n_x) if delta is None else np.asarray(delta, dtype=np.float64).reshape(-1)
     if delta.shape != (n_x,) or not np.all(np.isfinite(delta)):
         raise ValueError(f"delta must be {n_x} finite numbers, got {delta.tolist()}")

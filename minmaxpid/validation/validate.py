@@ -192,10 +192,10 @@ def validate(game, worst: WorstCase | None, scenario_set: ScenarioSet, *,
     p = game.problem
     gain_sets = list(baselines)
     if worst is not None:
-        n_x, shape = p.loop.n_x, (p.horizon.N, p.loop.n_phi)
-        if np.shape(worst.k) != (n_x,) or np.shape(worst.delta) != (n_x,) \
+        n_k, n_x, shape = p.loop.n_k, p.loop.n_x, (p.horizon.N, p.loop.n_phi)
+        if np.shape(worst.k) != (n_k,) or np.shape(worst.delta) != (n_x,) \
                 or np.shape(worst.phi) != shape:
-            raise ValueError(f"the worst case must have k, δ of {n_x} and φ of shape {shape} "
+            raise ValueError(f"the worst case must have k of {n_k}, δ of {n_x} and φ of shape {shape} "
                              f"(the game's), got {np.shape(worst.k)}, {np.shape(worst.delta)}, "
                              f"{np.shape(worst.phi)}")
         gain_sets.insert(0, GainSet(name, worst.k, f"min–max synthesis, μ* = {worst.mu:.6g}"))
