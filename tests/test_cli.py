@@ -96,13 +96,22 @@ def test_summary_J_is_the_objective(short_run):
 def test_trajectory_csv(short_run):
     out, _ = short_run
     header, data = read_csv(out / "trajectory.csv")
+    # The whole state: q, q̇, v and the measurement filter's outputs m_p, m_v (5 ms filter).
     assert header == ["t", "q1", "q2", "q3", "dq1", "dq2", "dq3", "v1", "v2", "v3",
+                      "mp1", "mp2", "mp3", "mv1", "mv2", "mv3",
                       "u1", "u2", "u3", "tau1", "tau2", "tau3"]
-    assert data.shape == (201, 16)
+    assert data.shape == (201, 22)
     np.testing.assert_allclose(data[:, 0], np.arange(201) * 1e-3, rtol=0, atol=1e-15)
     np.testing.assert_array_equal(data[0, 1:4], [0.0, 0.0, 0.0])  # q0 = 0
+    # The filter starts at the fault-free reading q̂(0) = q0 − q_d, and u = −K_P m_p − K_D m_v −
+    # K_I v (the paper's K_P, K_D, K_I of eq. 98).
+    np.testing.assert_allclose(data[0, 10:13], -np.array([np.pi / 2, 0.2, 0.1]), rtol=1e-15)
+    K_P, K_D, K_I = np.array([120.0, 100.0, 50.0]), np.array([110.0, 50.0, 30.0]), \
+        np.array([50.0, 50.0, 20.0])
+    np.testing.assert_allclose(data[:, 16:19], -(K_P * data[:, 10:13] + K_D * data[:, 13:16]
+                                                 + K_I * data[:, 7:10]), rtol=1e-12, atol=1e-12)
     # τ = u + g(q), g = (0, g (m2 + m3), 0), eq. (97) with Table 2.
-    np.testing.assert_allclose(data[:, 14] - data[:, 11], 9.81 * 3.5, rtol=1e-12)
+    np.testing.assert_allclose(data[:, 20] - data[:, 17], 9.81 * 3.5, rtol=1e-12)
 
 
 def test_full_horizon_run_and_stdout(tmp_path, capsys):
@@ -112,7 +121,7 @@ def test_full_horizon_run_and_stdout(tmp_path, capsys):
     s = json.loads((out / "summary.json").read_text())
     assert s["N"] == 2000
     _, data = read_csv(out / "trajectory.csv")
-    assert data.shape == (2001, 16)
+    assert data.shape == (2001, 22)
     assert s["J"] == pytest.approx(j_from_csv(out / "trajectory.csv", [np.pi / 2, 0.2, 0.1]),
                                    rel=1e-12)
     lines = captured.out.splitlines()

@@ -250,7 +250,7 @@ def test_result_json_contents(tuned):
     assert {"grad_inf", "min_pivot", "min_eig_reduced_hessian", "stage0_max_eig", "grad_inf_k",
             "grad_inf_delta", "grad_inf_phi"} <= set(r["checks"])
     assert all(isinstance(v, bool) for v in r["checks_pass"].values())
-    assert len(r["worst_case"]["delta"]) == 9 and r["worst_case"]["phi_file"] == \
+    assert len(r["worst_case"]["delta"]) == 15 and r["worst_case"]["phi_file"] == \
         "trajectory_worst.csv"
     assert len(r["bisection"]) == len(s.trials) >= 1
     for entry, trial in zip(r["bisection"], s.trials):
@@ -263,7 +263,9 @@ def test_result_json_contents(tuned):
     i = r["initial"]
     assert i["gains"] == {"K_P": [120.0, 100.0, 50.0], "K_D": [110.0, 50.0, 30.0],
                           "K_I": [50.0, 50.0, 20.0]}  # eq. (98)
-    assert i["threshold"] > 0 and i["feedthrough_bound"] > 0
+    # The measurement filter leaves a fault no direct path to the torque: no feed-through bound.
+    assert i["threshold"] > 0 and i["feedthrough_bound"] == 0.0
+    assert r["problem"]["filter_time"] == 0.005
     assert {"mu_lo", "reason", "conditions"} <= set(i["proposition1"])
     assert [c["label"] for c in i["proposition1"]["conditions"]] == \
         ["(19)", "(20)", "(21)", "(22)", "(23)"]
@@ -291,7 +293,8 @@ def test_J_is_reproduced_from_the_files(tuned):
     # And from the states in the file: the running cost on the RK4 stages of each step from
     # the written x_i (the robust game's quadrature) − μ(τΣ‖φ‖² + ‖δ‖²), P0 = I.
     n, tau = 3, data[1, 0] - data[0, 0]
-    x = np.concatenate([data[:, 1:1 + n] - p.task.qd, data[:, 1 + n:1 + 3 * n]], axis=1)
+    # q̂, q̇, v and the filter's m_p, m_v: the file holds the whole 5n state.
+    x = np.concatenate([data[:, 1:1 + n] - p.task.qd, data[:, 1 + n:1 + 5 * n]], axis=1)
     traj = Trajectory(t=data[:, 0], x=x, u=x[:, :n], tau=x[:, :n], phi=phi, q_d=p.task.qd,
                       scheme="rk4", k=k)
     terms = cost_terms(traj, p.weights, "rk4", p.scheme)
@@ -306,12 +309,12 @@ def test_J_is_reproduced_from_the_files(tuned):
 def test_trajectory_files(tuned):
     header, worst = read_csv(tuned.out / "trajectory_worst.csv")
     assert header[-6:] == ["phi_p1", "phi_p2", "phi_p3", "phi_v1", "phi_v2", "phi_v3"]
-    assert worst.shape == (401, 22) and np.all(np.isnan(worst[-1, 16:]))
+    assert worst.shape == (401, 28) and np.all(np.isnan(worst[-1, 22:]))  # 5n states + filter
     np.testing.assert_allclose(worst[0, 1:4], tuned.result["worst_case"]["delta_q_hat"],
                                atol=1e-15)  # q(0) = q0 + δ_q̂ with q0 = 0
     for name in ("trajectory_nominal.csv", "trajectory_initial.csv"):
         header, data = read_csv(tuned.out / name)
-        assert header[:4] == ["t", "q1", "q2", "q3"] and data.shape == (401, 16)
+        assert header[:4] == ["t", "q1", "q2", "q3"] and data.shape == (401, 22)
         np.testing.assert_array_equal(data[0, 1:4], 0.0)
     _, initial = read_csv(tuned.out / "trajectory_initial.csv")
     expected = Game.from_preset(short_problem(), "robust").problem.simulate()  # the game's RK4
@@ -381,7 +384,7 @@ def test_no_feasible_mu_exits_1_with_files(tuned, tmp_path, monkeypatch):
     (out / "trajectory_worst.csv").write_text("from an earlier run")
     stand_in(monkeypatch, tuned.synthesis, status="no feasible mu", reason="none found",
              mu=None, gamma=None, saddle=None)
-    rc, stdout, _ = run_main(["tune", tuned.config, "--out", out, *QUICK])
+    rc, stdout, _ = run_main(["tune", tuned.config, "--out", out, "--force", *QUICK])
     assert rc == 1 and "no feasible mu" in stdout
     r = json.loads((out / "result.json").read_text())
     assert r["status"] == "no feasible mu" and r["gains"] is None and r["J"] is None

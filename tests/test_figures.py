@@ -74,7 +74,7 @@ def test_torques_scale_past_a_start_up_spike_and_say_so(paper, tmp_path):
     assert np.abs(tau).max() > 2 * later  # the paper's initial gains: a spike at t = 0
     lo, hi = ax.get_ylim()
     assert max(abs(lo), abs(hi)) < 1.2 * later + 1e-9 < np.abs(tau).max()
-    assert "start-up peak is off the scale" in ax.get_title(loc="left")
+    assert "— off the axis, scaled to t ≥ 0.02 s" in ax.get_title(loc="left")
     assert f"{np.abs(tau).max():.4g} N·m at t = 0 s" in ax.get_title(loc="left")
     assert fig.axes[-1].get_xlabel() == "time t (s)"
 

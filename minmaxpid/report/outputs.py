@@ -89,26 +89,32 @@ def write_json(path: Path, data: Mapping[str, Any]) -> list[str]:
     return non_finite
 
 
-def trajectory_columns(n: int) -> list[str]:
-    """Header of trajectory.csv for n joints."""
+def trajectory_columns(n: int, filtered: bool = False) -> list[str]:
+    """Header of trajectory.csv for n joints (with the measurement filter's outputs m_p, m_v
+    after v when ``filtered``)."""
     names = ["t"]
-    for prefix in ("q", "dq", "v", "u", "tau"):
+    prefixes = ("q", "dq", "v") + (("mp", "mv") if filtered else ()) + ("u", "tau")
+    for prefix in prefixes:
         names += [f"{prefix}{j + 1}" for j in range(n)]
     return names
 
 
 def write_trajectory_csv(path: Path, traj: "Trajectory", fault_channels=()) -> None:
-    """t [s], q, q̇, v (integrator), u (PID part), τ (applied) per joint; N+1 rows.
+    """t [s], q, q̇, v (integrator), [m_p, m_v (filtered readings)], u (PID part), τ (applied)
+    per joint; N+1 rows. With the measurement filter the state x has 5n entries and its last 2n
+    (m_p, m_v) are written after v, so the file holds the whole state.
 
     With ``fault_channels`` (names), one column per fault channel follows; its last row is nan
     (φ_N is not defined: φ_i acts on [t_i, t_{i+1})).
     """
-    columns = [traj.t, traj.q, traj.dq, traj.v, traj.u, traj.tau]
+    filtered = traj.x.shape[1] == 5 * traj.n
+    columns = [traj.t, traj.q, traj.dq, traj.v] + ([traj.x[:, 3 * traj.n:]] if filtered else []) \
+        + [traj.u, traj.tau]
     if fault_channels:
         columns.append(np.vstack([traj.phi, np.full((1, traj.phi.shape[1]), np.nan)]))
     table = np.column_stack(columns)
     # repr() is the shortest text that reads back as the same float64: exact and readable.
-    lines = [",".join(trajectory_columns(traj.n) + list(fault_channels))]
+    lines = [",".join(trajectory_columns(traj.n, filtered) + list(fault_channels))]
     lines += [",".join(map(repr, row)) for row in table.tolist()]
     path.write_text("\n".join(lines) + "\n", encoding="ascii")
 

@@ -194,7 +194,7 @@ def _clip_transient(ax, t: np.ndarray, values: Sequence[np.ndarray]) -> str:
     lo, hi = min(float(tail.min()), 0.0), max(float(tail.max()), 0.0)
     pad = 0.08 * (hi - lo) or 1.0
     ax.set_ylim(lo - pad, hi + pad)
-    return f" (axis scaled to t ≥ {t_cut:.3g} s: the start-up peak is off the scale)"
+    return f" — off the axis, scaled to t ≥ {t_cut:.3g} s"
 
 
 def plot_torques(traj: "Trajectory", path: str | os.PathLike, *,
