@@ -274,7 +274,7 @@ def test_result_json_contents(tuned):
     assert p["tau"] == pytest.approx(1e-3)
     np.testing.assert_array_equal(p["Q"], np.eye(3))
     np.testing.assert_array_equal(p["R"], 1e-4 * np.eye(3))  # docs/formulation.md §10, ū = 1
-    np.testing.assert_array_equal(p["P0"], np.eye(9))
+    np.testing.assert_array_equal(p["P0"], np.eye(15))  # 5n states: the filter
     assert p["solver"]["bisection_tol"] == 0.05
     assert r["timing"]["total_s"] >= r["timing"]["synthesis_s"] > 0
 

@@ -38,7 +38,7 @@ def test_paper_help_states_the_exit_rule():
     rc, stdout, _ = run_main(["paper", "--help"])
     text = " ".join(stdout.split())
     assert rc == 0 and "Exit code 0 when the robust preset converged" in text
-    assert "expected to end with 'no feasible mu'" in text and "2 for bad input" in text
+    assert "expected to end with the status 'no feasible mu'" in text and "2 for bad input" in text
 
 
 def test_paper_config_ships_with_the_package():
