@@ -64,6 +64,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     seed = None if spec is None else (spec.seed if options.seed is None else options.seed)
     printer = ProgressPrinter()
     printer.say(weights_line(weights_record))
+    for g in gain_sets:  # gains belong to the controller they were tuned for: say it if not
+        T_f = (g.weights or {}).get("filter_time", problem.filter_time)
+        if T_f != problem.filter_time:
+            printer.say(f"warning: {g.name!r} was tuned with the measurement filter filter_time "
+                        f"= {T_f:g} s; {args.config} runs it with {problem.filter_time:g} s "
+                        f"([controller] filter_time)")
     if spec is None and options.monte_carlo_samples:
         printer.say(f"note: {scenario_set.source} has no [monte_carlo] table, so there is no "
                     f"Monte Carlo draw (--samples/[evaluation] samples = "

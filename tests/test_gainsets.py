@@ -59,6 +59,17 @@ def test_tune_result_is_named_after_its_folder(tmp_path):
     np.testing.assert_array_equal(g.k, KFAST)
 
 
+def test_a_tune_result_records_its_controllers_filter(tmp_path):
+    """problem.filter_time travels with the gains (0 for results written before the filter)."""
+    base = {"status": "converged", "preset": "robust", "gains": FAST, "mu": 1.7}
+    for T_f, problem in ((0.005, {"Q": np.eye(3).tolist(), "R": np.eye(3).tolist(),
+                                  "filter_time": 0.005}),
+                         (0.0, {"Q": np.eye(3).tolist(), "R": np.eye(3).tolist()})):
+        path = write(tmp_path / f"r{T_f}" / "result.json", {**base, "problem": problem})
+        (g,) = gain_sets_from_json(path, 3)
+        assert g.weights["filter_time"] == T_f
+
+
 def test_plain_gains_file_named_by_key_or_stem(tmp_path):
     (g,) = gain_sets_from_json(write(tmp_path / "fast.json", FAST), 3)
     assert g.name == "fast" and g.source == str(tmp_path / "fast.json")

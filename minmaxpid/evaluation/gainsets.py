@@ -117,6 +117,7 @@ def _tuned_weights(where: str, text: str, data: Mapping[str, Any]) -> dict[str, 
             raise GainSetError(f"{where}: problem.{key} must be a square matrix of finite "
                                f"numbers (the game's weights), got {problem[key]!r}")
         out[key] = m
+    out["filter_time"] = float(problem.get("filter_time", 0.0))  # results before it had none
     return out
 
 
