@@ -185,8 +185,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                              f"{args.config} (t_f = {h.t_f:g} s, N = {h.N})")
     if eigs is None:  # the check was overridden: the eigenvalues are still reported
         from .discretize.stability import loop_eigenvalues
-        eigs = {name: loop_eigenvalues(problem.loop, x, problem.k0) for name, x in
-                (("initial state", problem.x0), ("set-point", np.zeros(problem.loop.n_x)))}
+        eigs = {name: loop_eigenvalues(problem.loop, x, problem.k0)
+                for name, x in problem.linearisation_points().items()}
     check_s = time.perf_counter() - t0
 
     _progress("simulating the closed loop with these gains and φ = 0")

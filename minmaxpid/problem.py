@@ -174,8 +174,11 @@ class Problem:
         Returns the eigenvalues at both points.
         """
         k = self.k0 if k is None else np.asarray(k, dtype=np.float64)
-        points = {"initial state": self.x0, "set-point": np.zeros(self.loop.n_x)}
-        return check_step(self.scheme, k, points, self.horizon.t_f)
+        return check_step(self.scheme, k, self.linearisation_points(), self.horizon.t_f)
+
+    def linearisation_points(self) -> dict[str, np.ndarray]:
+        """Where the stability check linearises the loop: the initial state and the set-point."""
+        return {"initial state": self.x0, "set-point": np.zeros(self.loop.n_x)}
 
     def simulate(self, k=None, phi=None) -> Trajectory:
         """The discrete closed-loop response for gains k (default: initial) and faults φ [N, n_phi]

@@ -28,7 +28,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
 from ..evaluation.metrics import METRICS
-from .plots import DPI, _joint_label, _units
+from .plots import DPI, _joint_label, _legend_outside, _units
 
 if TYPE_CHECKING:
     from ..evaluation.simulator import Response
@@ -73,12 +73,6 @@ def _figure(rows: int, cols: int, title: str, sharex: bool, height: float = 2.1,
 def _save(fig: Figure, path: str | os.PathLike) -> Figure:
     fig.savefig(os.fspath(path), dpi=DPI)
     return fig
-
-
-def _legend_outside(ax, **kwargs) -> None:
-    """The legend to the right of the panel, off the data."""
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8,
-              framealpha=0.9, **kwargs)
 
 
 def _unit_of(label: str) -> str:
@@ -211,10 +205,6 @@ def _boxes(ax, data: Sequence[np.ndarray], positions, width: float, start: int =
         ax.plot(p + jitter, d, ".", color="0.15", markersize=3.5, alpha=0.8)
 
 
-def _joint_units(joint_types: Sequence[str] | None, n: int, which: int) -> list[str]:
-    return _units(joint_types, n, which)
-
-
 def _panel(ax, samples, names, key, title, *, joint=None) -> None:
     data = [_values(samples, name, key, joint=joint) for name in names]
     _boxes(ax, data, range(len(names)), 0.6)
@@ -261,7 +251,7 @@ def plot_montecarlo(samples: Mapping[str, Mapping[str, Sequence]], path: str | o
     for ax in axes[0, len(head):]:
         ax.set_visible(False)
     for r, (key, label, which) in enumerate(rows_joint, start=1):
-        units = _joint_units(joint_types, n, which)
+        units = _units(joint_types, n, which)
         for j in range(cols):
             ax = axes[r, j]
             if j >= n:

@@ -132,9 +132,10 @@ def plot_positions(traj: "Trajectory", path: str | os.PathLike, *,
     return _finish(fig, axes, path)
 
 
-def _legend_outside(ax) -> None:
+def _legend_outside(ax, **kwargs) -> None:
+    """The legend to the right of the panel, off the data."""
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8,
-              framealpha=0.9)
+              framealpha=0.9, **kwargs)
 
 
 def plot_errors(traj: "Trajectory", path: str | os.PathLike, *,
