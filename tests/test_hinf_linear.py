@@ -76,3 +76,39 @@ def test_threshold_approaches_hinf_norm_squared():
     # A finite-horizon gain is a lower bound of the infinite-horizon one; the discrete and the
     # continuous loop differ by O(τ) only, measured at ~1e-4 relative here.
     assert np.all(mus <= limit * (1.0 + 2e-3)), (mus, limit)
+
+
+def _threshold_with_held_faults(problem: Problem, P0: np.ndarray, hold: int) -> float:
+    """λ_max(H_0, M) over faults held for ``hold`` steps (φ = Eψ), by a dense eigen-solve of
+    ``jax.hessian`` — independent of the Riccati threshold."""
+    from minmaxpid.synthesis.game import game_objective
+
+    N, n_x, tau = problem.horizon.N, problem.loop.n_x, problem.horizon.tau
+    k, x0 = jnp.asarray(problem.k0), jnp.asarray(problem.x0)
+
+    def J(w):
+        psi = w[n_x:].reshape(N // hold, problem.loop.n_phi)
+        return game_objective(problem.scheme, problem.weights, x0, jnp.asarray(P0), k, w[:n_x],
+                              jnp.repeat(psi, hold, axis=0), 0.0)
+
+    H = np.asarray(jax.hessian(J)(jnp.zeros(n_x + N // hold * problem.loop.n_phi)))
+    m = np.concatenate([np.full(n_x, 2.0), np.full(H.shape[0] - n_x, 2.0 * tau * hold)])
+    return float(np.linalg.eigvalsh(H / np.sqrt(np.outer(m, m)))[-1])  # M = diag(m) = 2P0 ⊕ 2τhI
+
+
+def test_threshold_is_a_ritz_value_over_held_faults():
+    """Why the threshold of a one-step scheme still moves with N (docs/validation.md, "The threshold
+    at φ = 0 and the fault grid"): faults are held per step, so μ_c(N) is the top of a Rayleigh
+    quotient over piecewise-constant faults. The fault spaces of N and 2N are nested, so μ_c can
+    only grow with N, at second order ((ωτ)²/12 for a worst fault of frequency ω). Holding the 2N
+    faults over pairs of steps gives back the N value up to RK4's own fourth-order error."""
+    P0 = np.eye(3)
+    coarse = linear_problem(1.0).replace(scheme_name="rk4", quadrature="rk4")
+    fine = coarse.replace(horizon=Horizon(1.0, 2 * coarse.horizon.N))
+    mu_coarse = concavity_threshold(coarse, P0=P0, rtol=1e-8)
+    mu_fine = concavity_threshold(fine, P0=P0, rtol=1e-8)
+    held = _threshold_with_held_faults(fine, P0, 2)
+    assert _threshold_with_held_faults(coarse, P0, 1) == pytest.approx(mu_coarse, rel=1e-6)
+    assert mu_fine > mu_coarse * (1.0 + 1e-4), (mu_coarse, mu_fine)  # (ωτ)²/12 ≈ 8e-4 at ω = 10 rad/s; 5e-4 measured
+    assert held <= mu_fine * (1.0 + 1e-8)  # a Ritz value over a subspace
+    assert abs(held - mu_coarse) < 0.1 * (mu_fine - mu_coarse), (mu_coarse, held, mu_fine)
