@@ -14,7 +14,7 @@ import argparse
 import time
 from pathlib import Path
 
-from .cli import _apply_horizon_overrides, _version, out_flags
+from .cli_common import _apply_horizon_overrides, _version, out_flags
 from .report.progress import ProgressPrinter
 
 __all__ = ["add_evaluate_parser", "cmd_evaluate"]

@@ -13,7 +13,7 @@ import argparse
 import dataclasses
 import sys
 
-from .cli import PRESETS
+from .cli_common import PRESETS
 
 KINDS = ("models", "presets", "scenarios")
 

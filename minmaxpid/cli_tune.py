@@ -8,8 +8,9 @@ import argparse
 import time
 from pathlib import Path
 
-from . import cli
-from .cli import PRESETS, _apply_horizon_overrides, _fmt_vec, _progress, _version, stability_checked
+from . import cli_common
+from .cli_common import (PRESETS, _apply_horizon_overrides, _fmt_vec, _progress, _version,
+                         stability_checked)
 from .report.progress import ProgressPrinter
 
 __all__ = ["cmd_paper", "cmd_tune"]
@@ -146,7 +147,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from .report.paper import PAPER_MU, comparison, paper_markdown
     from .report.outputs import write_tree
 
-    config = cli.paper_config()  # looked up at run time: tests point it elsewhere
+    config = cli_common.paper_config()  # looked up at run time: tests point it elsewhere
     problem = _load_checked(config, args, ("robust", "paper"))
     runs = {}
     for preset in ("robust", "paper"):

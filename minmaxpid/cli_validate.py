@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import _version, out_flags
+from .cli_common import _version, out_flags
 from .cli_evaluate import _evaluation_options
 from .report.progress import ProgressPrinter
 

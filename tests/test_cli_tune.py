@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from helpers import run_main
 
-import minmaxpid.cli as cli
+import minmaxpid.cli_common as cli_common
 import minmaxpid.synthesis as synthesis_module
 import minmaxpid.synthesis.nominal as nominal_module
 from minmaxpid.config import load_problem
@@ -424,7 +424,7 @@ def test_failed_write_leaves_nothing(tuned, tmp_path, monkeypatch):
 
 def test_paper_command(tuned, tmp_path, monkeypatch):
     stand_in(monkeypatch, tuned.synthesis)
-    monkeypatch.setattr(cli, "paper_config", lambda: short_config(tmp_path / "p.toml", True))
+    monkeypatch.setattr(cli_common, "paper_config", lambda: short_config(tmp_path / "p.toml", True))
     out = tmp_path / "cmp"
     rc, stdout, _ = run_main(["paper", "--out", out, "--no-validate"])
     r = json.loads((out / "robust" / "result.json").read_text())
@@ -453,7 +453,7 @@ def test_paper_exits_0_when_only_the_literal_preset_has_no_feasible_mu(tuned, tm
     stand_in_presets(monkeypatch, tuned.synthesis, {
         "robust": {"status": "converged", "saddle": passing(tuned.synthesis.saddle)},
         "paper": NO_MU})
-    monkeypatch.setattr(cli, "paper_config", lambda: short_config(tmp_path / "p.toml", True))
+    monkeypatch.setattr(cli_common, "paper_config", lambda: short_config(tmp_path / "p.toml", True))
     no_comparison(monkeypatch)
     rc, stdout, err = run_main(["paper", "--out", tmp_path / "cmp", "--no-validate"])
     assert rc == 0, err
@@ -475,7 +475,7 @@ def test_paper_exits_1_when_the_robust_preset_fails(tuned, tmp_path, monkeypatch
     stand_in_presets(monkeypatch, tuned.synthesis, {
         "robust": {**robust, "saddle": saddle},
         "paper": {"status": "converged", "saddle": passing(tuned.synthesis.saddle)}})
-    monkeypatch.setattr(cli, "paper_config", lambda: short_config(tmp_path / "p.toml", True))
+    monkeypatch.setattr(cli_common, "paper_config", lambda: short_config(tmp_path / "p.toml", True))
     no_comparison(monkeypatch)
     rc, stdout, err = run_main(["paper", "--out", tmp_path / "cmp", "--no-validate"])
     assert rc == 1, err
