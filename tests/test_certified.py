@@ -1,0 +1,107 @@
+"""The certified threshold μ_c(k) at the maximiser (:mod:`minmaxpid.synthesis.certified`), its
+envelope-theorem gradient, and μ* = min_k μ_c(k) (:mod:`minmaxpid.synthesis.smallest_mu`).
+
+References: the Riccati threshold at w = 0 (exact for a linear loop, whose Hessian in (δ, φ) does
+not depend on the point), central differences of μ_c itself, a dense scan over one gain, and a
+dense eigen-solve of ``jax.hessian`` at the maximiser.
+"""
+
+import numpy as np
+import pytest
+
+from helpers import joint_game, small_game
+from minmaxpid._jax import jax, jnp
+from minmaxpid.synthesis import concavity_threshold
+from minmaxpid.synthesis.certified import certified_threshold
+from minmaxpid.synthesis.game import game_objective
+from minmaxpid.synthesis.smallest_mu import certificate, smallest_mu
+
+
+def test_linear_joint_threshold_is_the_one_at_zero():
+    g = joint_game()
+    k = g.problem.k0
+    r = certified_threshold(g, k)
+    ref = concavity_threshold(g.problem, k, P0=g.P0, rtol=1e-8)
+    assert r.converged, r.reason
+    assert r.mu_c == pytest.approx(ref, rel=1e-5)
+    assert r.mu_c >= ref * (1.0 - 1e-8)  # a concave maximum there: it cannot be below
+    assert r.checks["min_pivot"] > 0.0 and r.checks["stage0_max_eig"] < 0.0
+
+
+def test_smallest_mu_over_one_gain_matches_a_dense_scan():
+    """K_D of the linear joint free: a scan of the threshold (Riccati at w = 0, exact for this loop)."""
+    g = joint_game()
+    k0 = g.problem.k0
+    grid = k0[1] * np.exp(np.linspace(-1.5, 1.5, 31))
+    scan = []
+    for kd in grid:
+        k = k0.copy()
+        k[1] = kd
+        scan.append(concavity_threshold(g.problem, k, P0=g.P0, rtol=1e-7))
+    j = int(np.argmin(scan))
+    assert 0 < j < len(grid) - 1, "the scan's minimum must be interior"
+    r = smallest_mu(g, k0, free=[1], rtol=1e-7)
+    assert r.status == "converged", r.reason
+    np.testing.assert_allclose(r.k[[0, 2]], k0[[0, 2]], rtol=1e-12)  # the fixed gains stay
+    assert grid[j - 1] <= r.k[1] <= grid[j + 1]
+    assert min(scan) * (1.0 - 1e-3) <= r.mu <= min(scan) * (1.0 + 1e-6)
+
+
+@pytest.fixture(scope="module")
+def nonlinear():
+    g = small_game()
+    return g, certified_threshold(g, g.problem.k0, rtol=1e-7)
+
+
+def test_threshold_gradient_matches_central_differences(nonlinear):
+    g, r = nonlinear
+    assert r.converged, r.reason
+    k, e = g.problem.k0, 3e-3
+    for j in (0, 3):  # K_P1 and K_D1: the gains μ_c depends on most here
+        values = []
+        for s in (1.0, -1.0):
+            kk = k.copy()
+            kk[j] *= np.exp(s * e)
+            rr = certified_threshold(g, kk, start=(r.delta, r.phi), mu_start=1.01 * r.mu_c,
+                                     rtol=1e-8)
+            assert rr.converged, rr.reason
+            values.append(rr.mu_c)
+        fd = (values[0] - values[1]) / (2.0 * e)
+        assert r.gradient[j] * k[j] == pytest.approx(fd, rel=2e-3), j
+
+
+def test_certified_maximum_is_concave_by_a_dense_hessian(nonlinear):
+    """At μ = (1 + ε)μ_c the maximum reached is concave — checked by eigenvalues of the dense
+    Hessian in (δ, φ) from ``jax.hessian``, not by the Riccati pivots — and just below μ_c the
+    Hessian at the same point is not."""
+    g, r = nonlinear
+    p = g.problem
+    n_x = p.loop.n_x
+    args = (p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(g.P0_array), jnp.asarray(r.k))
+
+    def top(mu):
+        def J(w):
+            return game_objective(*args, w[:n_x], w[n_x:].reshape(r.phi.shape), mu)
+        H = jax.hessian(J)(jnp.concatenate([jnp.asarray(r.delta), jnp.asarray(r.phi).ravel()]))
+        return float(np.linalg.eigvalsh(np.asarray(H))[-1])
+
+    assert r.point_threshold < r.mu_c
+    assert top(r.mu_c) < 0.0
+    assert top(r.point_threshold * (1.0 - 1e-4)) > 0.0
+
+
+def test_bad_input_is_refused():
+    g = joint_game()
+    with pytest.raises(ValueError, match="k must"):
+        certified_threshold(g, np.array([1.0, np.nan, 1.0]))
+    with pytest.raises(ValueError, match="free"):
+        smallest_mu(g, free=[5])
+    with pytest.raises(ValueError, match="k must"):
+        smallest_mu(g, k=[1.0, -2.0, 1.0])
+
+
+def test_unstable_gains_give_a_status():
+    g = small_game()
+    k = g.problem.k0 * np.r_[np.ones(3), np.full(3, 1e4), np.ones(3)]  # K_D far past RK4's region
+    r = certified_threshold(g, k)
+    assert r.status == "unstable" and "unstable" in r.reason and not np.isfinite(r.mu_c)
