@@ -89,6 +89,7 @@ class SolverOptions:
     max_newton_iterations: int = 50
     max_bisection_steps: int = 60
     descent_iterations: int = 20
+    certify_iterations: int = 30
 
     def __post_init__(self):
         for name in ("newton_tol", "bisection_tol"):
@@ -99,9 +100,10 @@ class SolverOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        v = self.descent_iterations
-        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-            raise ValueError(f"descent_iterations must be a non-negative integer, got {v!r}")
+        for name in ("descent_iterations", "certify_iterations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"{name} must be a non-negative integer, got {v!r}")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -74,12 +74,24 @@ def test_initialisation_is_reported(result):
     assert result.mu <= 2.0 * info["descent"]["threshold"] * 2 ** OPTIONS.max_doublings
 
 
+def test_smallest_certified_mu_is_reported_with_its_proof(result):
+    """μ* = min_k μ_c(k) (issue 13): certified by a concave maximum at (1 + ε)μ*, and not above
+    the bisection's μ_u (whose saddle point is a concave maximum at its own gains)."""
+    sm, proof = result.smallest, result.certificate
+    assert sm is not None and sm.status in ("converged", "max iterations"), sm.reason
+    assert sm.mu <= result.mu * (1.0 + 1e-6) and sm.mu <= sm.mu_start
+    assert proof["concave"] and proof["min_pivot"] > 0.0 and proof["stage0_max_eig"] < 0.0
+    assert proof["mu"] == pytest.approx(sm.mu * (1.0 + proof["eps"]), rel=1e-15)
+    assert len(proof["pivots"]) == result.game.problem.horizon.N and min(proof["pivots"]) > 0.0
+
+
 def test_no_feasible_mu_is_a_status():
     """With one Newton iteration to reach 1e-14, no μ can be certified: an honest failure."""
     from minmaxpid.synthesis import NewtonOptions
     game = small_game("robust")
     res = synthesize(game.problem, game=game, options=SynthesisOptions(
-        newton=NewtonOptions(tol=1e-14, max_iterations=1), descend=False, max_doublings=2))
+        newton=NewtonOptions(tol=1e-14, max_iterations=1), descend=False, max_doublings=2,
+        certify_iterations=0))
     assert res.status == "no feasible mu" and res.mu is None and res.saddle is None
     assert len(res.trials) == 2 and "max iterations" in res.reason
 
@@ -87,3 +99,19 @@ def test_no_feasible_mu_is_a_status():
 def test_bad_options_are_refused():
     with pytest.raises(ValueError, match="bisection_tol"):
         SynthesisOptions(bisection_tol=2.0)
+
+
+def test_smallest_certified_mu_is_recorded_and_rendered(result):
+    """result.json's `mu_star` and report.md's paragraph carry μ*, its gains and its proof."""
+    import json
+
+    from minmaxpid.report.outputs import json_ready
+    from minmaxpid.report.synthesis import _smallest
+    from minmaxpid.report.synthesis_md import _mu_star
+
+    record = json.loads(json.dumps(json_ready(_smallest(result, result.game.problem.n))))
+    assert record["mu"] == result.smallest.mu and record["certificate"]["concave"] is True
+    assert record["gains"]["K_P"] == [result.smallest.k[0]]
+    text = "\n".join(_mu_star(record))
+    assert f"μ* = {record['mu']:.6g}" in text and "no lower end is proven" in text
+    assert "Proof at μ = (1 + 0.001)μ*" in text

@@ -56,8 +56,10 @@ def tuned(tmp_path_factory):
     real = synthesis_module.synthesize
 
     def spy(problem, preset="robust", options=None, progress=None, **kwargs):
-        # The core's threshold descent (its own tests cover it) costs ~1.5 min here: skipped.
-        options = dataclasses.replace(SynthesisOptions.from_problem(problem), descend=False)
+        # The core's threshold descent and μ* = min μ_c (their own tests cover them) cost
+        # minutes here: skipped.
+        options = dataclasses.replace(SynthesisOptions.from_problem(problem), descend=False,
+                                      certify_iterations=0)
         captured["result"] = real(problem, preset, options, progress, **kwargs)
         return captured["result"]
 

@@ -41,6 +41,13 @@ class ProgressPrinter:
             mu_c = event["mu_c"]
             self.say(f"  descent evaluation {event['evaluation']:3d}: μ_c = "
                      + (f"{mu_c:.6g}" if mu_c is not None else "refused (unstable loop)"))
+        elif event.get("event") == "smallest mu":
+            self.say(f"smallest certifiable μ: min over the gains of μ_c(k) at the maximiser "
+                     f"(up to {event['iterations']} L-BFGS-B iterations)")
+        elif event.get("event") == "mu_c":
+            mu_c = event["mu_c"]
+            self.say(f"  μ_c evaluation {event['evaluation']:3d}: "
+                     + (f"μ_c = {mu_c:.8g}" if mu_c is not None else f"refused ({event['status']})"))
         elif event.get("event") == "evaluation":
             self.say(f"simulated {event['done']}/{event['total']} systems "
                      f"(class {event['class']})")

@@ -139,6 +139,26 @@ def _descent(descent: Mapping[str, Any] | None, n: int) -> dict[str, Any] | None
     return out
 
 
+def _smallest(synthesis: "Synthesis", n: int) -> dict[str, Any]:
+    """μ* = min_k μ_c(k) with its gains and its proof (issue 13), or why it is absent."""
+    sm, proof = synthesis.smallest, synthesis.certificate
+    if sm is None:
+        return {"status": "not computed", "mu": None,
+                "reason": "[solver] certify_iterations = 0"}
+    th = sm.threshold
+    return {"status": sm.status, "reason": sm.reason, "mu": sm.mu if th is not None else None,
+            "gamma": sm.gamma if th is not None else None,
+            "gains": None if th is None else _gains(sm.k, n),
+            "J": None if th is None else th.J,
+            "point_threshold": None if th is None else th.point_threshold,
+            "fold_predicted": None if th is None else th.predicted,
+            "mu_start": sm.mu_start, "evaluations": sm.evaluations,
+            "local": "mu is certified (a concave maximum at (1 + eps) mu, see certificate); it is "
+                     "a local minimum over the gains from the threshold descent's point, and no "
+                     "lower end is proven",
+            "certificate": proof}
+
+
 def _problem(synthesis: "Synthesis", config: str | None) -> dict[str, Any]:
     game = synthesis.game
     p = game.problem
@@ -155,7 +175,9 @@ def _problem(synthesis: "Synthesis", config: str | None) -> dict[str, Any]:
             "x0": p.x0,
             "solver": {"newton_tol": s.newton_tol, "bisection_tol": s.bisection_tol,
                        "max_newton_iterations": s.max_newton_iterations,
-                       "max_bisection_steps": s.max_bisection_steps}}
+                       "max_bisection_steps": s.max_bisection_steps,
+                       "descent_iterations": s.descent_iterations,
+                       "certify_iterations": s.certify_iterations}}
 
 
 def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Trajectory"], *,
@@ -204,6 +226,9 @@ def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Traject
         "mu": synthesis.mu,
         "gamma": synthesis.gamma,
         "mu_lower": synthesis.mu_lower,
+        "mu_lower_note": "local: the bisection's saddle solve lost concavity there from a concave "
+                         "start; not a proven lower bound of mu (none is claimed)",
+        "mu_star": _smallest(synthesis, n),
         "J": None if s is None else s.J,
         "J_note": "game value J(k*, phi*, delta*; mu) = tau sum(q_hat'Q q_hat + u'R u - "
                   "mu |phi|^2) - mu delta'P0 delta at the saddle point of mu = mu_u",

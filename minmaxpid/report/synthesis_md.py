@@ -120,9 +120,10 @@ def _result(r: Mapping[str, Any]) -> list[str]:
     lines = ["## Result", ""]
     lines += [md_table(["quantity", "value"], [
         ["μ (certified upper end μ_u)", fmt(r["mu"])], ["γ = √μ", fmt(r["gamma"])],
-        ["μ lower end of the bracket", fmt(r["mu_lower"])],
+        ["μ where the bisection lost concavity (local, not a lower bound)", fmt(r["mu_lower"])],
         ["J* (game value at the saddle point)", fmt(r["J"])],
         ["final saddle solve", f"{fmt(r['saddle_status'])}: {fmt(r['saddle_reason'])}"]]), ""]
+    lines += _mu_star(r.get("mu_star"))
     if r["gains"] is None:
         return lines + ["No saddle point was found, so there are no tuned gains.", ""]
     g, g0 = r["gains"], r["initial"]["gains"]
@@ -208,6 +209,30 @@ def _proposition1(r: Mapping[str, Any]) -> list[str]:
             f"Concavity threshold of the initial gains (this preset's weights): "
             f"{fmt(i['threshold'])}; last-stage feed-through bound σ_max([K_P F_p, K_D F_v])²‖R‖ "
             f"= {fmt(i['feedthrough_bound'])} (neither bounds μ* of the game).", ""] + _descent(i)
+
+
+def _mu_star(m: Mapping[str, Any] | None) -> list[str]:
+    """The smallest certifiable μ, min over the gains of μ_c(k), with its proof."""
+    if not m or m.get("mu") is None:
+        why = "not computed" if not m else f"{m['status']}: {m['reason']}"
+        return [f"Smallest certifiable μ (min over the gains of μ_c(k)): {why}.", ""]
+    g, c = m["gains"], m.get("certificate") or {}
+    gains = ", ".join(f"{key} = {fmt_vec(g[key], '.5g')}" for key in ("K_P", "K_D", "K_I"))
+    lines = [f"**Smallest certifiable μ: μ* = {fmt(m['mu'])}** (γ* = {fmt(m['gamma'])}), the "
+             f"least μ at which some gains make the fault player's problem concave at its "
+             f"maximum ({m['status']}; from μ_c = {fmt(m['mu_start'])} at the threshold descent's "
+             f"gains, {m['evaluations']} evaluations). Gains: {gains}; J* there = {fmt(m['J'])}. "
+             f"It is a local minimum over the gains, and no lower end is proven. The gains above "
+             f"it, tuned for J*, are the bisection's below.", ""]
+    if c:
+        s0 = c.get("stage0_max_eig")
+        lines += [f"Proof at μ = (1 + {fmt(c['eps'], 'g')})μ* = {fmt(c['mu'])}: the maximiser's "
+                  f"Newton ascent at these gains reaches {c['reason']} (‖∇‖∞ = "
+                  f"{fmt(c['grad_inf'], '.3g')}); smallest pivot −Q_φφ/τ = "
+                  f"{fmt(c['min_pivot'], '.4g')} > 0 at stage {c['worst_pivot_stage']}"
+                  + ("" if s0 is None else f", stage-0 block V_xx(0) − 2μP0 ≤ {fmt(s0, '.4g')} < 0")
+                  + " (every pivot in result.json, `mu_star.certificate.pivots`).", ""]
+    return lines
 
 
 def _descent(initial: Mapping[str, Any]) -> list[str]:

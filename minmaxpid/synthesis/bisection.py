@@ -42,6 +42,7 @@ from .game import Game
 from .initialise import descend_threshold
 from .proposition1 import check_proposition1
 from .saddle import NewtonOptions, Saddle, solve_saddle
+from .smallest_mu import SmallestMu, certificate, smallest_mu
 from .threshold import threshold_at
 
 FEASIBLE = ("converged", "not a minimum in k")  # stationary and concave: μ is certified
@@ -76,6 +77,8 @@ class Synthesis:
         saddle: the saddle point at μ_u (k*, δ*, φ*, J*, checks, Newton history), or None.
         trials: every μ tried.  initial: what the initial gains give (threshold, feed-through
             bound, Proposition 1).  seconds: wall time.
+        smallest: μ* = min_k μ_c(k), the smallest certifiable μ (:mod:`.smallest_mu`), or None
+            when not computed.  certificate: its proof at (1 + ε)μ* (:func:`.certificate`).
     """
 
     status: str
@@ -89,6 +92,8 @@ class Synthesis:
     trials: tuple[Trial, ...]
     initial: dict
     seconds: float
+    smallest: SmallestMu | None = None
+    certificate: dict | None = None
 
     @property
     def gains(self) -> np.ndarray | None:
@@ -125,6 +130,7 @@ class SynthesisOptions:
     first_trial: float = 2.0
     descend: bool = True
     descent_iterations: int = 20
+    certify_iterations: int = 30  # L-BFGS-B iterations of μ* = min_k μ_c(k); 0 = not computed
 
     def __post_init__(self):
         if not (0 < self.bisection_tol < 1):
@@ -135,7 +141,8 @@ class SynthesisOptions:
         s = problem.solver
         return cls(NewtonOptions(tol=s.newton_tol, max_iterations=s.max_newton_iterations),
                    s.bisection_tol, s.max_bisection_steps, descend=s.descent_iterations > 0,
-                   descent_iterations=max(1, s.descent_iterations))
+                   descent_iterations=max(1, s.descent_iterations),
+                   certify_iterations=s.certify_iterations)
 
 
 def _threshold(game: Game, point, mu_ref: float) -> float:
@@ -189,6 +196,14 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         k_start, mu_start = descent.k, descent.mu_c
         info["descent"] = {"gains": descent.k.tolist(), "threshold": descent.mu_c,
                            "evaluations": descent.evaluations, "message": descent.message}
+    smallest = proof = None
+    if options.certify_iterations > 0:
+        if progress is not None:
+            progress({"event": "smallest mu", "iterations": options.certify_iterations})
+        smallest = smallest_mu(game, k_start, max_iterations=options.certify_iterations,
+                               progress=progress)
+        if smallest.threshold is not None:
+            proof = certificate(game, smallest)
     start = game.zero_point(k_start)
     trials: list[Trial] = []
     lo, hi = 0.0, math.inf
@@ -224,7 +239,7 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
     if best is None:
         return Synthesis("no feasible mu", f"no μ up to {mu:.4g} reached a saddle point; last: "
                          f"{trials[-1].status}: {trials[-1].reason}", game.preset, game, None, None,
-                         lo, None, tuple(trials), info, time.perf_counter() - t0)
+                         lo, None, tuple(trials), info, time.perf_counter() - t0, smallest, proof)
 
     # Starts known to be good: the threshold-descent point and every feasible saddle point,
     # each with its own concavity threshold μ_c (the smallest μ it can start from).
@@ -253,10 +268,12 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         status, reason = "bracket not closed", (f"after {len(trials)} trials μ ∈ [{lo:.6g}, "
                                                 f"{hi:.6g}] (relative width {(hi - lo) / hi:.3g})")
     elif best.status == "converged":
-        status, reason = "converged", (f"μ* ∈ [{lo:.6g}, {hi:.6g}] (relative width "
-                                       f"{(hi - lo) / hi:.3g} ≤ {options.bisection_tol:g}); the "
-                                       "saddle point at μ_u passes every check")
+        status, reason = "converged", (
+            f"μ_u = {hi:.6g} is the smallest μ tried whose saddle point lies inside the concavity "
+            f"wall and passes every check; μ = {lo:.6g} lost concavity from a concave start, a "
+            f"local statement, not a lower bound (relative width {(hi - lo) / hi:.3g} ≤ "
+            f"{options.bisection_tol:g})")
     else:
         status, reason = best.status, best.reason
     return Synthesis(status, reason, game.preset, game, hi, math.sqrt(hi), lo, best, tuple(trials),
-                     info, time.perf_counter() - t0)
+                     info, time.perf_counter() - t0, smallest, proof)

@@ -146,7 +146,7 @@ def _fold_secant(concave) -> float | None:
 
 
 def certified_threshold(game: Game, k, *, start=None, mu_start: float | None = None,
-                        rtol: float = 1e-5, max_trials: int = 30,
+                        rtol: float = 1e-5, max_trials: int = 40,
                         options: NewtonOptions = NewtonOptions(tol=1e-6)) -> CertifiedThreshold:
     """μ_c(k), the least μ with a concave maximum of the maximiser's problem at gains k.
 
@@ -222,10 +222,12 @@ def certified_threshold(game: Game, k, *, start=None, mu_start: float | None = N
             break
         # Just above the threshold at the current maximum (exact where the Hessian does not depend
         # on the maximum); past a failure, the fold's secant or the bracket's midpoint.
-        mu_t = m * (1.0 + 0.5 * rtol)
-        if lo is not None and mu_t <= lo:
-            mu_t = fold * (1.0 + 0.5 * rtol) if fold is not None and lo < fold < hi_mu else \
-                0.5 * (lo + hi_mu)
+        # The lower of the two predictions (a branch that declines slowly has h nearly constant,
+        # and the secant on h² then jumps ahead), at most halving μ; past a failure, the
+        # secant or the bracket's midpoint.
+        floor = 0.5 * hi_mu if lo is None else lo
+        guesses = [g for g in (m, fold) if g is not None and g > floor]
+        mu_t = min(guesses) * (1.0 + 0.5 * rtol) if guesses else 0.5 * (floor + hi_mu)
         mu_t = min(mu_t, hi_mu * (1.0 - 0.5 * rtol))
         # The tangent dw/dμ = H⁻¹Mw: solve_block returns x = −H⁻¹b for b = Mw, so w(μ_t) ≈ w + (μ − μ_t)x.
         d, f = hi_pt.delta, hi_pt.phi
