@@ -101,6 +101,25 @@ def test_bad_options_are_refused():
         SynthesisOptions(bisection_tol=2.0)
 
 
+def test_smallest_certified_mu_by_a_dense_hessian(result):
+    """Independent of the Riccati code: at μ*'s maximum the dense Hessian of J in (δ, φ) by
+    jax.hessian has its top generalised eigenvalue λ_max(∇²J_0, M) at the point threshold that
+    certified.py found by Riccati pivots, below μ*; so J is concave there at μ* and not below."""
+    from minmaxpid._jax import jnp
+    from minmaxpid.synthesis.game import dense_hessian
+    game, th = result.game, result.smallest.threshold
+    p = game.problem
+    _, H = dense_hessian(p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(game.P0_array),
+                         jnp.asarray(th.k), jnp.asarray(th.delta), jnp.asarray(th.phi), 0.0,
+                         game.with_delta)
+    n_k, n_x, tau = p.loop.n_k, p.loop.n_x, p.horizon.tau
+    H0 = np.asarray(H)[n_k:, n_k:]
+    m = np.concatenate([2.0 * np.diag(game.P0_array), np.full(H0.shape[0] - n_x, 2.0 * tau)])
+    lam = np.linalg.eigvalsh(H0 / np.sqrt(np.outer(m, m)))[-1]  # M = 2P0 ⊕ 2τI is diagonal here
+    assert lam == pytest.approx(th.point_threshold, rel=1e-5)
+    assert lam < result.smallest.mu
+
+
 def test_smallest_certified_mu_is_recorded_and_rendered(result):
     """result.json's `mu_star` and report.md's paragraph carry μ*, its gains and its proof."""
     import json

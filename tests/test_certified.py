@@ -2,18 +2,16 @@
 envelope-theorem gradient, and μ* = min_k μ_c(k) (:mod:`minmaxpid.synthesis.smallest_mu`).
 
 References: the Riccati threshold at w = 0 (exact for a linear loop, whose Hessian in (δ, φ) does
-not depend on the point), central differences of μ_c itself, a dense scan over one gain, and a
-dense eigen-solve of ``jax.hessian`` at the maximiser.
+not depend on the point), central differences of μ_c itself and a dense scan over one gain. The
+dense eigen-solve of ``jax.hessian`` at μ*'s maximum is in tests/test_bisection.py.
 """
 
 import numpy as np
 import pytest
 
 from helpers import joint_game, small_game
-from minmaxpid._jax import jax, jnp
 from minmaxpid.synthesis import concavity_threshold
 from minmaxpid.synthesis.certified import certified_threshold
-from minmaxpid.synthesis.game import game_objective
 from minmaxpid.synthesis.smallest_mu import certificate, smallest_mu
 
 
@@ -82,26 +80,6 @@ def test_threshold_gradient_matches_central_differences(nonlinear):
             values.append(rr.mu_c)
         fd = (values[0] - values[1]) / (2.0 * e)
         assert r.gradient[j] * k[j] == pytest.approx(fd, rel=2e-3), j
-
-
-def test_certified_maximum_is_concave_by_a_dense_hessian(nonlinear):
-    """At μ = (1 + ε)μ_c the maximum reached is concave — checked by eigenvalues of the dense
-    Hessian in (δ, φ) from ``jax.hessian``, not by the Riccati pivots — and just below μ_c the
-    Hessian at the same point is not."""
-    g, r = nonlinear
-    p = g.problem
-    n_x = p.loop.n_x
-    args = (p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(g.P0_array), jnp.asarray(r.k))
-
-    def top(mu):
-        def J(w):
-            return game_objective(*args, w[:n_x], w[n_x:].reshape(r.phi.shape), mu)
-        H = jax.hessian(J)(jnp.concatenate([jnp.asarray(r.delta), jnp.asarray(r.phi).ravel()]))
-        return float(np.linalg.eigvalsh(np.asarray(H))[-1])
-
-    assert r.point_threshold < r.mu_c
-    assert top(r.mu_c) < 0.0
-    assert top(r.point_threshold * (1.0 - 1e-4)) > 0.0
 
 
 def test_bad_input_is_refused():

@@ -143,8 +143,9 @@ def _smallest(synthesis: "Synthesis", n: int) -> dict[str, Any]:
     """μ* = min_k μ_c(k) with its gains and its proof (issue 13), or why it is absent."""
     sm, proof = synthesis.smallest, synthesis.certificate
     if sm is None:
-        return {"status": "not computed", "mu": None,
-                "reason": "[solver] certify_iterations = 0"}
+        why = ("the paper preset runs the paper's bisection only" if synthesis.preset == "paper"
+               else "[solver] certify_iterations = 0")
+        return {"status": "not computed", "mu": None, "reason": why}
     th = sm.threshold
     return {"status": sm.status, "reason": sm.reason, "mu": sm.mu if th is not None else None,
             "gamma": sm.gamma if th is not None else None,

@@ -197,7 +197,8 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         info["descent"] = {"gains": descent.k.tolist(), "threshold": descent.mu_c,
                            "evaluations": descent.evaluations, "message": descent.message}
     smallest = proof = None
-    if options.certify_iterations > 0:
+    # The paper preset reproduces the paper's algorithm (its bisection) and nothing more.
+    if options.certify_iterations > 0 and game.preset != "paper":
         if progress is not None:
             progress({"event": "smallest mu", "iterations": options.certify_iterations})
         smallest = smallest_mu(game, k_start, max_iterations=options.certify_iterations,
