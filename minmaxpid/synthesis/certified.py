@@ -42,7 +42,7 @@ from .._jax import jax, jnp
 from . import riccati
 from .game import Game, game_objective
 from .linesearch import StepRejected
-from .saddle import NewtonOptions, _Game
+from .saddle import NewtonOptions, _args, _Game
 from .threshold import threshold_at
 
 MAX_DOUBLINGS = 12
@@ -265,7 +265,3 @@ def certified_threshold(game: Game, k, *, start=None, mu_start: float | None = N
          "worst_pivot_stage": c["worst_pivot_stage"]},
         gradient, tuple(trials), sweeps)
 
-
-def _args(game: Game):
-    p = game.problem
-    return (p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(game.P0_array))
