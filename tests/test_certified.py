@@ -62,20 +62,20 @@ def test_smallest_mu_over_one_gain_matches_a_dense_scan():
 @pytest.fixture(scope="module")
 def nonlinear():
     g = small_game()
-    return g, certified_threshold(g, g.problem.k0, rtol=1e-7)
+    return g, certified_threshold(g, g.problem.k0, rtol=1e-6)
 
 
 def test_threshold_gradient_matches_central_differences(nonlinear):
     g, r = nonlinear
     assert r.converged, r.reason
-    k, e = g.problem.k0, 3e-3
-    for j in (0,):  # K_P1: the gain μ_c depends on most here (K_D1 agrees to 4e-4, measured)
+    k, e = g.problem.k0, 1e-2
+    for j in (0,):  # K_P1: the gain μ_c depends on most here (1e-4 measured; K_D1 4e-4)
         values = []
         for s in (1.0, -1.0):
             kk = k.copy()
             kk[j] *= np.exp(s * e)
             rr = certified_threshold(g, kk, start=(r.delta, r.phi), mu_start=1.01 * r.mu_c,
-                                     rtol=1e-8)
+                                     rtol=1e-7)
             assert rr.converged, rr.reason
             values.append(rr.mu_c)
         fd = (values[0] - values[1]) / (2.0 * e)

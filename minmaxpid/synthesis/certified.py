@@ -15,10 +15,9 @@ Newton ascent (the O(N) Riccati step of :mod:`.riccati`) from the last maximum m
 branch's tangent dw/dμ = H⁻¹Mw; at the maximum reached, the point threshold m(μ) = λ_max(∇²J_0, M)
 (Riccati bisection) gives the margin h(μ) = μ − m(μ) > 0. Where the branch ends at a fold,
 h² is linear in μ (h ∝ √(μ − μ_c)), so a secant on h² predicts μ_c; where the Hessian does not
-depend on w (a linear loop) m is constant and is μ_c. The next trial sits just above the
-prediction; a trial whose ascent fails (from the predictor and from the last maximum) bounds
-the branch from below — a local statement. Stop when the last concave μ is within rtol of the
-prediction.
+depend on w (a linear loop) m is constant and is μ_c. The next trial sits just above the lower
+prediction. Stop when the Hessian at the last maximum is within rtol of singular, or when a step
+of rtol below it fails (a local statement: the branch followed ends there).
 
 Gradient (envelope theorem at the fold). At (w_c, μ_c), F = ∇_w J = 0 and Hv = 0. Differentiating
 F(k, w_c(k), μ_c(k)) = 0 and multiplying by vᵀ removes the unknown dw_c/dk:
@@ -199,7 +198,7 @@ def certified_threshold(game: Game, k, *, start=None, mu_start: float | None = N
         return CertifiedThreshold("no concave maximum", f"no μ up to {mu / 2:.4g} reached a concave "
                                   f"maximum at these gains: {pt.failure}", mu_c=math.inf,
                                   trials=tuple(trials), sweeps=sweeps, **empty)
-    lo = None
+    lo, cap = None, math.inf
     concave: list[tuple[float, float]] = []
     points: list = []  # the last two maxima (for the gradient's extrapolation to the fold)
     hi_pt, hi_mu = pt, mu
@@ -216,19 +215,12 @@ def certified_threshold(game: Game, k, *, start=None, mu_start: float | None = N
                                            f"{m:.8g} is within {rtol:g} of μ_c (a singular Hessian "
                                            "ends the branch there)")
             break
-        if lo is not None and hi_mu - lo <= rtol * hi_mu:
-            status, reason = "converged", (f"μ_c = {hi_mu:.8g}: a concave maximum; the ascent failed "
-                                           f"at {lo:.8g}, {(hi_mu - lo) / hi_mu:.2g} below (local)")
-            break
-        # Just above the threshold at the current maximum (exact where the Hessian does not depend
-        # on the maximum); past a failure, the fold's secant or the bracket's midpoint.
-        # The lower of the two predictions (a branch that declines slowly has h nearly constant,
-        # and the secant on h² then jumps ahead), at most halving μ; past a failure, the
-        # secant or the bracket's midpoint.
-        floor = 0.5 * hi_mu if lo is None else lo
-        guesses = [g for g in (m, fold) if g is not None and g > floor]
-        mu_t = min(guesses) * (1.0 + 0.5 * rtol) if guesses else 0.5 * (floor + hi_mu)
-        mu_t = min(mu_t, hi_mu * (1.0 - 0.5 * rtol))
+        # The lower of the two predictions: the point threshold m (exact where the Hessian does
+        # not depend on the maximum) and the fold's secant (which jumps ahead on a branch that
+        # declines slowly); never further than the step cap, which halves after a failure.
+        guesses = [g for g in (m, fold) if g is not None and g > 0.5 * hi_mu]
+        mu_t = min(guesses) * (1.0 + 0.5 * rtol) if guesses else 0.5 * hi_mu
+        mu_t = min(max(mu_t, hi_mu - cap), hi_mu * (1.0 - 0.5 * rtol))
         # The tangent dw/dμ = H⁻¹Mw: solve_block returns x = −H⁻¹b for b = Mw, so w(μ_t) ≈ w + (μ − μ_t)x.
         d, f = hi_pt.delta, hi_pt.phi
         x_d, x_f = riccati.solve_block(n_x, game.with_delta, hi_pt.sweep, jnp.asarray(game.P0_array),
@@ -239,10 +231,18 @@ def certified_threshold(game: Game, k, *, start=None, mu_start: float | None = N
         if new.failure is not None:
             new = ascend(mu_t, d, f)
         if new.failure is None:
-            hi_pt, hi_mu = new, mu_t
-        else:
-            trials.append((mu_t, False, None))
-            lo = mu_t if lo is None else max(lo, mu_t)
+            cap, hi_pt, hi_mu = 2.0 * (hi_mu - mu_t), new, mu_t
+            continue
+        # A failure bounds the branch only as seen from this start: retry closer, and stop once
+        # even a step of rtol fails.
+        trials.append((mu_t, False, None))
+        lo = mu_t
+        if hi_mu - mu_t <= rtol * hi_mu:
+            status, reason = "converged", (f"μ_c = {hi_mu:.8g}: a concave maximum; the ascent from "
+                                           f"it failed at {lo:.8g}, {(hi_mu - lo) / hi_mu:.2g} "
+                                           "below (local)")
+            break
+        cap = 0.5 * (hi_mu - mu_t)
     m = concave[-1][1]
     fold = _fold_secant(concave)
     est = m if fold is None else max(fold, m)
