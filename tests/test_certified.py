@@ -97,3 +97,16 @@ def test_unstable_gains_give_a_status():
     k = g.problem.k0 * np.r_[np.ones(3), np.full(3, 1e4), np.ones(3)]  # K_D far past RK4's region
     r = certified_threshold(g, k)
     assert r.status == "unstable" and "unstable" in r.reason and not np.isfinite(r.mu_c)
+
+
+def test_a_failing_threshold_is_a_refusal_not_a_crash(monkeypatch):
+    """μ* is reported beside the bisection: an error inside a μ_c evaluation becomes a status."""
+    import minmaxpid.synthesis.smallest_mu as module
+
+    def broken(*args, **kwargs):
+        raise ValueError("no μ ≤ 1e12 makes the fault player's problem concave")
+
+    monkeypatch.setattr(module, "certified_threshold", broken)
+    r = module.smallest_mu(joint_game())
+    assert r.status == "failed" and r.threshold is None and not np.isfinite(r.mu)
+    assert r.history == ((1, None),)

@@ -201,10 +201,14 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
     if options.certify_iterations > 0 and game.preset != "paper":
         if progress is not None:
             progress({"event": "smallest mu", "iterations": options.certify_iterations})
-        smallest = smallest_mu(game, k_start, max_iterations=options.certify_iterations,
-                               progress=progress)
-        if smallest.threshold is not None:
-            proof = certificate(game, smallest)
+        try:
+            smallest = smallest_mu(game, k_start, max_iterations=options.certify_iterations,
+                                   progress=progress)
+            if smallest.threshold is not None:
+                proof = certificate(game, smallest)
+        except Exception as exc:  # noqa: BLE001 — μ* is reported beside the bisection, never fatal
+            smallest = SmallestMu("failed", f"{type(exc).__name__}: {exc}", math.inf,
+                                  np.asarray(k_start), None, math.inf, 0, ())
     start = game.zero_point(k_start)
     trials: list[Trial] = []
     lo, hi = 0.0, math.inf

@@ -28,6 +28,7 @@ from typing import Callable
 import numpy as np
 import scipy.optimize
 
+from ..discretize.stability import UnstableStepError
 from .certified import CertifiedThreshold, certified_threshold
 from .game import Game
 from .saddle import NewtonOptions, _Game
@@ -35,6 +36,8 @@ from .saddle import NewtonOptions, _Game
 BOX = math.log(100.0)
 REFUSED = 1e12
 WARM = 1.01  # a warm start's first μ, relative to the last μ_c
+_REFUSED_RESULT = CertifiedThreshold("failed", "", np.zeros(0), math.inf, math.inf, None, None,
+                                     None, math.nan, math.nan, {}, None, (), 0)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -92,11 +95,15 @@ def smallest_mu(game: Game, k=None, *, max_iterations: int = 30, rtol: float = 1
             return cache[key]
         kk = np.exp(theta)
         warm = last[-1] if last else None
-        r = certified_threshold(game, kk, rtol=rtol,
-                                start=None if warm is None else (warm.delta, warm.phi),
-                                mu_start=None if warm is None else WARM * warm.mu_c)
-        if r.status != "converged" and warm is not None:  # the warm start may lie off the branch
-            r = certified_threshold(game, kk, rtol=rtol)
+        try:
+            r = certified_threshold(game, kk, rtol=rtol,
+                                    start=None if warm is None else (warm.delta, warm.phi),
+                                    mu_start=None if warm is None else WARM * warm.mu_c)
+            if r.status != "converged" and warm is not None:  # the warm start may be off the branch
+                r = certified_threshold(game, kk, rtol=rtol)
+        except (ValueError, UnstableStepError, FloatingPointError) as exc:
+            # e.g. no μ ≤ 1e12 concave at w = 0 (a loop at its stability edge): refused, with why
+            r = dataclasses.replace(_REFUSED_RESULT, k=kk, reason=str(exc))
         if r.status == "converged" and r.gradient is not None:
             out = (math.log(r.mu_c), r.gradient * kk / r.mu_c)  # d log μ_c / d log k
             last[:] = [r]
