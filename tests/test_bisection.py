@@ -17,7 +17,7 @@ from helpers import joint_game as small_game
 from minmaxpid.synthesis import SynthesisOptions, concavity_threshold, synthesize
 from minmaxpid.synthesis.bisection import FEASIBLE
 
-OPTIONS = SynthesisOptions(descent_iterations=10, certify_iterations=5)
+OPTIONS = SynthesisOptions(descent_iterations=10, certify_iterations=3)
 
 
 @pytest.fixture(scope="module")

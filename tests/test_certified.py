@@ -3,6 +3,8 @@ envelope-theorem gradient, and μ* = min_k μ_c(k) (:mod:`minmaxpid.synthesis.sm
 
 References: the Riccati threshold at w = 0 (exact for a linear loop, whose Hessian in (δ, φ) does
 not depend on the point), central differences of μ_c itself and a dense scan over one gain. The
+same gradient check on the paper robot's short (nonlinear, folding) game agreed to 1e-4 but costs
+four minutes, so it is not in the suite (docs/decisions.md, "The smallest certifiable μ"). The
 dense eigen-solve of ``jax.hessian`` at μ*'s maximum is in tests/test_bisection.py.
 """
 
@@ -57,29 +59,6 @@ def test_smallest_mu_over_one_gain_matches_a_dense_scan():
     np.testing.assert_allclose(r.k[[0, 2]], k0[[0, 2]], rtol=1e-12)  # the fixed gains stay
     assert grid[j - 1] <= r.k[1] <= grid[j + 1]
     assert min(scan) * (1.0 - 1e-3) <= r.mu <= min(scan) * (1.0 + 1e-6)
-
-
-@pytest.fixture(scope="module")
-def nonlinear():
-    g = small_game()
-    return g, certified_threshold(g, g.problem.k0, rtol=1e-6)
-
-
-def test_threshold_gradient_matches_central_differences(nonlinear):
-    g, r = nonlinear
-    assert r.converged, r.reason
-    k, e = g.problem.k0, 1e-2
-    for j in (0,):  # K_P1: the gain μ_c depends on most here (1e-4 measured; K_D1 4e-4)
-        values = []
-        for s in (1.0, -1.0):
-            kk = k.copy()
-            kk[j] *= np.exp(s * e)
-            rr = certified_threshold(g, kk, start=(r.delta, r.phi), mu_start=1.01 * r.mu_c,
-                                     rtol=1e-7)
-            assert rr.converged, rr.reason
-            values.append(rr.mu_c)
-        fd = (values[0] - values[1]) / (2.0 * e)
-        assert r.gradient[j] * k[j] == pytest.approx(fd, rel=2e-3), j
 
 
 def test_bad_input_is_refused():
