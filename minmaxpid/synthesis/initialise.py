@@ -34,6 +34,7 @@ from .._jax import jax, jnp
 from ..discretize.stability import UnstableStepError
 from . import riccati
 from .game import Game, game_objective
+from .certified import _top_direction as _inverse_iteration
 from .threshold import threshold_at
 
 BOX = math.log(100.0)  # each gain within a factor 100 of its initial value
@@ -63,23 +64,9 @@ def _curvature_and_gradient(scheme, weights, x_bar0, P0, k, v_delta, v_phi):
 
 
 def _top_direction(game: Game, sw, mu_c: float, iterations: int = 4):
-    """Top generalised eigenvector of (H_0, M) by inverse iteration at μ slightly above μ_c."""
-    p = game.problem
-    n_x, N, n_phi, tau = p.loop.n_x, p.horizon.N, p.loop.n_phi, p.horizon.tau
-    P0 = jnp.asarray(game.P0_array)
-    mu_s = mu_c  # a feasible upper end just above λ_max: H(μ_s) ≺ 0 and nearly singular
-    rng = np.random.default_rng(0)  # fixed: results are reproducible bit for bit
-    v_delta = jnp.asarray(rng.standard_normal(n_x)) if game.with_delta else jnp.zeros(n_x)
-    v_phi = jnp.asarray(rng.standard_normal((N, n_phi)))
-    for _ in range(iterations):
-        # H(μ_s) x = −M v: the M-weighted inverse iteration for the pencil (H_0, M).
-        b_delta = 2.0 * (P0 @ v_delta)
-        b_phi = 2.0 * tau * v_phi
-        v_delta, v_phi = riccati.solve_block(n_x, game.with_delta, sw, P0, tau, 1.0, mu_s,
-                                             b_delta, b_phi)
-        scale = jnp.sqrt(2.0 * v_delta @ (P0 @ v_delta) + 2.0 * tau * jnp.sum(v_phi ** 2))
-        v_delta, v_phi = v_delta / scale, v_phi / scale  # vᵀMv = 1
-    return v_delta, v_phi
+    """Top generalised eigenvector of (H_0, M) by inverse iteration at μ slightly above μ_c
+    (the sweep is at μ = 1; :func:`.certified._top_direction`)."""
+    return _inverse_iteration(game, sw, 1.0, mu_c, iterations)
 
 
 def descend_threshold(game: Game, k=None, *, max_iterations: int = 40,
