@@ -99,15 +99,19 @@ def _mixed_derivative(scheme, weights, x_bar0, P0, k, delta, phi, v_delta, v_phi
     return jax.jacfwd(slope)(k)
 
 
-def _top_direction(game: Game, sw, mu_ref: float, mu_s: float, iterations: int = 6):
+def _top_direction(game: Game, sw, mu_ref: float, mu_s: float, iterations: int = 6, start=None):
     """Top generalised eigenvector of (∇²J_0, M) at the sweep's point, by M-weighted inverse
-    iteration at μ_s just above the point threshold (H(μ_s) ≺ 0, nearly singular); vᵀMv = 1."""
+    iteration at μ_s just above the point threshold (H(μ_s) ≺ 0, nearly singular), from start
+    (v_δ, v_φ) or a fixed random vector; vᵀMv = 1."""
     p = game.problem
     n_x, N, n_phi, tau = p.loop.n_x, p.horizon.N, p.loop.n_phi, p.horizon.tau
     P0 = jnp.asarray(game.P0_array)
-    rng = np.random.default_rng(0)  # fixed: reproducible bit for bit
-    v_delta = jnp.asarray(rng.standard_normal(n_x)) if game.with_delta else jnp.zeros(n_x)
-    v_phi = jnp.asarray(rng.standard_normal((N, n_phi)))
+    if start is None:
+        rng = np.random.default_rng(0)  # fixed: reproducible bit for bit
+        v_delta = jnp.asarray(rng.standard_normal(n_x)) if game.with_delta else jnp.zeros(n_x)
+        v_phi = jnp.asarray(rng.standard_normal((N, n_phi)))
+    else:
+        v_delta, v_phi = start
     for _ in range(iterations):
         v_delta, v_phi = riccati.solve_block(n_x, game.with_delta, sw, P0, tau, mu_ref, mu_s,
                                              2.0 * (P0 @ v_delta), 2.0 * tau * v_phi)
@@ -116,10 +120,56 @@ def _top_direction(game: Game, sw, mu_ref: float, mu_s: float, iterations: int =
     return v_delta, v_phi
 
 
-def _fold_gradient(game: Game, k, pt, mu: float, m: float) -> np.ndarray:
-    """vᵀ ∂_k∇_w J_0 / vᵀMw at a maximum pt of μ (threshold m < μ there), v its top direction."""
+def _point_threshold(game: Game, sw, mu: float, v=None, *, rtol: float, iterations: int = 12):
+    """m = λ_max(∇²J_0, M) at a concave maximum of μ (H(μ) ≺ 0), and its eigenvector.
+
+    Inverse iteration on (μM − ∇²J_0)⁻¹M, whose eigenvalues 1/(μ − λ_i) are positive at a concave
+    point and largest for λ_max: x = −H(μ)⁻¹Mv by one O(N) solve (no stage derivatives), the
+    Rayleigh quotient θ = vᵀMx / vᵀMv gives m = μ − 1/θ. The quotient rises monotonically to its
+    limit, so every m returned is a lower bound of the point threshold: the stopping test
+    μ − m ≤ rtol·μ that uses it errs on the safe side. Near the fold (m → μ) the eigenvalue gap
+    ratio (μ − λ_1)/(μ − λ_2) → 0 and two or three solves suffice; the last direction of the
+    previous maximum (v) starts it. Replaces a bisection over ~25 P-only sweeps (issue 13, item 5).
+
+    Returns: (m, (v_δ, v_φ) with vᵀMv = 1, solves).
+    """
     p = game.problem
-    v_d, v_f = _top_direction(game, pt.sweep, mu, m + 0.5 * (mu - m))
+    n_x, N, n_phi, tau = p.loop.n_x, p.horizon.N, p.loop.n_phi, p.horizon.tau
+    P0 = jnp.asarray(game.P0_array)
+    if v is None:
+        rng = np.random.default_rng(0)  # fixed: reproducible bit for bit
+        v = (jnp.asarray(rng.standard_normal(n_x)) if game.with_delta else jnp.zeros(n_x),
+             jnp.asarray(rng.standard_normal((N, n_phi))))
+    v_d, v_f = v
+    scale = math.sqrt(_m_product(game, v_d, v_f, v_d, v_f))
+    v_d, v_f = v_d / scale, v_f / scale
+    m_last, solves = -math.inf, 0
+    for _ in range(iterations):
+        x_d, x_f = riccati.solve_block(n_x, game.with_delta, sw, P0, tau, mu, mu,
+                                       2.0 * (P0 @ v_d), 2.0 * tau * v_f)
+        solves += 1
+        theta = _m_product(game, v_d, v_f, x_d, x_f)
+        if not theta > 0.0:  # H(μ) is not negative definite here: not a concave point
+            raise ValueError(f"the Hessian at μ = {mu:.6g} is not negative definite")
+        m = mu - 1.0 / theta
+        scale = math.sqrt(_m_product(game, x_d, x_f, x_d, x_f))
+        v_d, v_f = x_d / scale, x_f / scale
+        if m - m_last <= 0.01 * rtol * mu:
+            break
+        m_last = m
+    return m, (v_d, v_f), solves
+
+
+def _fold_gradient(game: Game, k, pt, mu: float, m: float, v=None) -> np.ndarray:
+    """vᵀ ∂_k∇_w J_0 / vᵀMw at a maximum pt of μ (threshold m < μ there), v its top direction
+    (inverse iteration, from v when given)."""
+    p = game.problem
+    # From v, polished at μ itself: H(μ) ≺ 0 is proven there, while m (a lower bound of the
+    # point threshold) may sit below the true one, so a shift between them could be indefinite.
+    if v is None:
+        v_d, v_f = _top_direction(game, pt.sweep, mu, m + 0.5 * (mu - m))
+    else:
+        v_d, v_f = _top_direction(game, pt.sweep, mu, mu, iterations=3, start=v)
     num = np.asarray(_mixed_derivative(p.scheme, p.weights, jnp.asarray(p.x0),
                                        jnp.asarray(game.P0_array), k, pt.delta, pt.phi, v_d, v_f))
     return num / _m_product(game, v_d, v_f, pt.delta, pt.phi)
@@ -132,16 +182,22 @@ def _m_product(game: Game, a_delta, a_phi, b_delta, b_phi) -> float:
     return float(2.0 * a_delta @ (P0 @ b_delta) + 2.0 * tau * jnp.sum(a_phi * b_phi))
 
 
-def _fold_secant(concave) -> float | None:
-    """The fold μ from the last two concave trials (μ, m): h = μ − m vanishes like √(μ − μ_c), so a
-    secant on h² locates it (None with fewer than two trials or no decrease of h)."""
+def _fold_secants(concave) -> tuple[float | None, float | None]:
+    """The branch's end μ_c predicted from the last two concave trials (μ, m), h = μ − m.
+
+    Near its end h behaves like (μ − μ_c)^p: p = ½ at a fold (h² linear in μ), p = 1 where the
+    Hessian hardly depends on the maximum (h linear, the maximum growing like 1/h). The secant on
+    h is exact for p = 1 and falls below μ_c for p < 1; the secant on h² is exact for p = ½ and
+    lies above μ_c for p > ½ (h² convex). Returns (linear, squared), None where h did not fall.
+    """
     if len(concave) < 2:
-        return None
+        return None, None
     (mu0, m0), (mu1, m1) = concave[-2], concave[-1]
     h0, h1 = mu0 - m0, mu1 - m1
     if not h0 > h1 > 0:
-        return None
-    return mu1 - h1 ** 2 * (mu0 - mu1) / (h0 ** 2 - h1 ** 2)
+        return None, None
+    return (mu1 - h1 * (mu0 - mu1) / (h0 - h1),
+            mu1 - h1 ** 2 * (mu0 - mu1) / (h0 ** 2 - h1 ** 2))
 
 
 def certified_threshold(game: Game, k, *, start=None, mu_start: float | None = None,
@@ -198,29 +254,32 @@ def certified_threshold(game: Game, k, *, start=None, mu_start: float | None = N
         return CertifiedThreshold("no concave maximum", f"no μ up to {mu / 2:.4g} reached a concave "
                                   f"maximum at these gains: {pt.failure}", mu_c=math.inf,
                                   trials=tuple(trials), sweeps=sweeps, **empty)
-    lo, cap = None, math.inf
+    lo, failed = None, []  # failed: trials below the current maximum that failed since it
     concave: list[tuple[float, float]] = []
-    points: list = []  # the last two maxima (for the gradient's extrapolation to the fold)
-    hi_pt, hi_mu = pt, mu
+    points: list = []  # the last two maxima and directions (the gradient's extrapolation)
+    hi_pt, hi_mu, v = pt, mu, None
     status, reason = "not converged", f"{max_trials} trials did not locate the branch's end"
     for _ in range(max_trials + 1):
         if not concave or concave[-1][0] != hi_mu:  # a new maximum (not a return after a failure)
-            m = threshold_at(game, hi_pt.sweep, hi_mu, rtol=0.1 * rtol, mu_hi=hi_mu)
+            m, v, solves = _point_threshold(game, hi_pt.sweep, hi_mu, v, rtol=rtol)
             trials.append((hi_mu, True, m))
             concave.append((hi_mu, m))
-            points = (points + [hi_pt])[-2:]
-        fold = _fold_secant(concave)
+            points = (points + [(hi_pt, v)])[-2:]
         if hi_mu - m <= rtol * hi_mu:
             status, reason = "converged", (f"μ_c = {hi_mu:.8g}: a concave maximum whose threshold "
                                            f"{m:.8g} is within {rtol:g} of μ_c (a singular Hessian "
                                            "ends the branch there)")
             break
-        # The lower of the two predictions: the point threshold m (exact where the Hessian does
-        # not depend on the maximum) and the fold's secant (which jumps ahead on a branch that
-        # declines slowly); never further than the step cap, which halves after a failure.
-        guesses = [g for g in (m, fold) if g is not None and g > 0.5 * hi_mu]
-        mu_t = min(guesses) * (1.0 + 0.5 * rtol) if guesses else 0.5 * hi_mu
-        mu_t = min(max(mu_t, hi_mu - cap), hi_mu * (1.0 - 0.5 * rtol))
+        # The next trial: the secant on h first (exact where the Hessian hardly depends on the
+        # maximum), the secant on h² after it failed (exact at a fold, above μ_c otherwise), then
+        # the midpoint between the highest failure and the maximum. m itself lies below μ_c (it
+        # rises as μ falls), so it is only the floor; from the first maximum, halfway to m.
+        floor = max([m, *failed])
+        guesses = [g for g in _fold_secants(concave) if g is not None and g > floor]
+        if not concave[1:]:
+            guesses = [] if failed else [m + 0.5 * (hi_mu - m)]
+        mu_t = min(guesses) * (1.0 + 0.5 * rtol) if guesses else 0.5 * (floor + hi_mu)
+        mu_t = min(max(mu_t, 0.5 * hi_mu), hi_mu * (1.0 - 0.5 * rtol))
         # The tangent dw/dμ = H⁻¹Mw: solve_block returns x = −H⁻¹b for b = Mw, so w(μ_t) ≈ w + (μ − μ_t)x.
         d, f = hi_pt.delta, hi_pt.phi
         x_d, x_f = riccati.solve_block(n_x, game.with_delta, hi_pt.sweep, jnp.asarray(game.P0_array),
@@ -231,27 +290,27 @@ def certified_threshold(game: Game, k, *, start=None, mu_start: float | None = N
         if new.failure is not None:
             new = ascend(mu_t, d, f)
         if new.failure is None:
-            cap, hi_pt, hi_mu = 2.0 * (hi_mu - mu_t), new, mu_t
+            hi_pt, hi_mu, failed = new, mu_t, []
             continue
         # A failure bounds the branch only as seen from this start: retry closer, and stop once
         # even a step of rtol fails.
         trials.append((mu_t, False, None))
         lo = mu_t
+        failed.append(mu_t)
         if hi_mu - mu_t <= rtol * hi_mu:
             status, reason = "converged", (f"μ_c = {hi_mu:.8g}: a concave maximum; the ascent from "
                                            f"it failed at {lo:.8g}, {(hi_mu - lo) / hi_mu:.2g} "
                                            "below (local)")
             break
-        cap = 0.5 * (hi_mu - mu_t)
     m = concave[-1][1]
-    fold = _fold_secant(concave)
+    fold = _fold_secants(concave)[1]
     est = m if fold is None else max(fold, m)
     gradient = None
     if status == "converged":
         # The fold formula at the last two maxima, extrapolated linearly in h = μ − m to h = 0:
         # near a fold the maximum moves like h, so one formula alone is off by O(h).
-        grads = [_fold_gradient(game, k, pt, mu_i, m_i)
-                 for pt, (mu_i, m_i) in zip(points, concave[-len(points):])]
+        grads = [_fold_gradient(game, k, pt, mu_i, m_i, v_i)
+                 for (pt, v_i), (mu_i, m_i) in zip(points, concave[-len(points):])]
         gradient = grads[-1]
         if len(grads) == 2:
             h0, h1 = (mu_i - m_i for mu_i, m_i in concave[-2:])

@@ -1,6 +1,6 @@
 """μ* = min over the gains of the certified threshold μ_c(k): the smallest certifiable L2-gain weight.
 
-    smallest_mu(game, k=None, *, max_iterations=30, rtol=1e-6, progress=None) -> SmallestMu
+    smallest_mu(game, k=None, *, max_iterations=30, rtol=1e-4, progress=None) -> SmallestMu
 
 μ is certifiable as soon as *some* gains make the maximiser's problem concave at its maximum,
 so the robust synthesis's first number is μ* = min_k μ_c(k) (:mod:`.certified`), not the
@@ -8,7 +8,8 @@ smallest μ at which the nested saddle solve converges in the interior (at fixed
 often lies on the concavity wall, which the bisection read as "infeasible"; issue 13).
 
 L-BFGS-B on θ = log k (gains stay positive; each within a factor 100 of its start) with the
-envelope-theorem gradient of μ_c; each evaluation warm-starts the maximiser's branch from the
+envelope-theorem gradient of μ_c, at most 3 evaluations per iteration (its line search may
+otherwise spend dozens on digits below the accuracy of μ_c); each evaluation warm-starts the maximiser's branch from the
 last one's maximum, 1 % above its μ_c. Gains that make the discrete loop unstable, or whose branch
 has no concave maximum, are refused by a large value, from which L-BFGS-B backs off. The start
 is the threshold descent's point when one is given (:mod:`.initialise`).
@@ -66,13 +67,15 @@ class SmallestMu:
         return math.sqrt(self.mu)
 
 
-def smallest_mu(game: Game, k=None, *, max_iterations: int = 30, rtol: float = 1e-6,
+def smallest_mu(game: Game, k=None, *, max_iterations: int = 30, rtol: float = 1e-4,
                 free=None, progress: Callable[[dict], None] | None = None) -> SmallestMu:
     """Minimise μ_c(k) over the gains from k (default: the problem's initial gains).
 
     Args:
         game: the game.  k: [n_k] start.  max_iterations: L-BFGS-B iterations.
-        rtol: relative accuracy of each μ_c.  free: indices of the gains that may move (default
+        rtol: relative accuracy of each μ_c (each value is certified whatever rtol: it is a μ
+            with a concave maximum; rtol only says how close to the branch's end it is; 1e-4
+            takes about half the trials of 1e-6).  free: indices of the gains that may move (default
             all; the others stay at k).  progress: called with a dict per evaluation.
     Returns:
         :class:`SmallestMu` (never worse than the start).
@@ -128,7 +131,8 @@ def smallest_mu(game: Game, k=None, *, max_iterations: int = 30, rtol: float = 1
     res = scipy.optimize.minimize(
         evaluate, theta0, jac=True, method="L-BFGS-B",
         bounds=[(t - BOX, t + BOX) if j in free else (t, t) for j, t in enumerate(theta0)],
-        options={"maxiter": max_iterations, "ftol": 0.1 * rtol, "gtol": 1e-5})
+        options={"maxiter": max_iterations, "maxfun": 3 * max_iterations + 1,
+                 "ftol": 0.1 * rtol, "gtol": 1e-5})
     status = "converged" if res.success else "max iterations"
     r = best[0]
     return SmallestMu(status, f"L-BFGS-B: {res.message} after {res.nit} iterations; μ* = "
