@@ -21,7 +21,7 @@ Schema (tables and keys; ``*`` = required; every other key has the default shown
                   the paper preset always runs without it)
     [solver]      newton_tol (1e-4), bisection_tol (1e-3), max_newton_iterations (50),
                   max_bisection_steps (60), descent_iterations (20; 0 = no threshold descent),
-                  certify_iterations (10; L-BFGS-B iterations of μ* = min over the gains of the
+                  certify_iterations (5; L-BFGS-B iterations of μ* = min over the gains of the
                   certified threshold μ_c(k); 0 = not computed)
     [evaluation]  settings of ``minmaxpid evaluate`` (see :class:`EvaluationSettings`; every key
                   optional): scenarios (path relative to this file, or "default"), samples
@@ -74,7 +74,7 @@ _SCHEMA: dict[str, dict[str, Any]] = {
     "controller": {"filter_time": 0.0},
     "solver": {"newton_tol": 1e-4, "bisection_tol": 1e-3, "max_newton_iterations": 50,
                "max_bisection_steps": 60, "descent_iterations": 20,
-               "certify_iterations": 10},
+               "certify_iterations": 5},
     # None = not set: `minmaxpid evaluate` then uses its own default (EvaluationSettings).
     "evaluation": {"scenarios": None, "samples": None, "seed": None, "rtol": None,
                    "resolution": None, "gravity": None, "batch_size": None, "gains": None},

@@ -89,7 +89,7 @@ class SolverOptions:
     max_newton_iterations: int = 50
     max_bisection_steps: int = 60
     descent_iterations: int = 20
-    certify_iterations: int = 10
+    certify_iterations: int = 5
 
     def __post_init__(self):
         for name in ("newton_tol", "bisection_tol"):

@@ -130,7 +130,7 @@ class SynthesisOptions:
     first_trial: float = 2.0
     descend: bool = True
     descent_iterations: int = 20
-    certify_iterations: int = 10  # L-BFGS-B iterations of μ* = min_k μ_c(k); 0 = not computed
+    certify_iterations: int = 5  # L-BFGS-B iterations of μ* = min_k μ_c(k); 0 = not computed
 
     def __post_init__(self):
         if not (0 < self.bisection_tol < 1):
