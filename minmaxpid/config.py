@@ -19,6 +19,9 @@ Schema (tables and keys; ``*`` = required; every other key has the default shown
     [controller]  filter_time (s, 0.0): time constant T_f of the PID's first-order measurement
                   filter; 0 = none, the paper's PID (docs/decisions.md, "A measurement filter";
                   the paper preset always runs without it)
+    [constraints] min_decay (1/s, 0.0): every pole of the loop linearised at the set-point has
+                  Re λ ≤ −min_decay; min_damping (0.0, in [0, 1)): every pole has damping
+                  ζ = −Re λ/|λ| ≥ min_damping; 0 = no constraint (minmaxpid.constraints)
     [solver]      newton_tol (1e-4), bisection_tol (1e-3), max_newton_iterations (50),
                   max_bisection_steps (60), descent_iterations (20; 0 = no threshold descent),
                   certify_iterations (5; L-BFGS-B iterations of μ* = min over the gains of the
@@ -50,6 +53,7 @@ import tomllib
 from collections.abc import Mapping
 from typing import Any
 
+from .constraints import PoleConstraints
 from .discretize import QUADRATURES, SCHEMES
 from .evaluation.settings import EvaluationSettings
 from .expressions import parse_number
@@ -72,6 +76,7 @@ _SCHEMA: dict[str, dict[str, Any]] = {
     "horizon": {"t_f": 2.0, "N": 2000, "scheme": "ab4", "quadrature": "rectangle"},
     "weights": {"Q": 1.0, "R": 1.0},
     "controller": {"filter_time": 0.0},
+    "constraints": {"min_decay": 0.0, "min_damping": 0.0},
     "solver": {"newton_tol": 1e-4, "bisection_tol": 1e-3, "max_newton_iterations": 50,
                "max_bisection_steps": 60, "descent_iterations": 20,
                "certify_iterations": 5},
@@ -368,10 +373,17 @@ class _Builder:
         filter_time = self.number("[controller]", "filter_time",
                                   self.get("controller", "filter_time"))
         solver = self.solver()
+        constraints = self.constraints()
         self.settings = self.evaluation(n)
         return self.wrap("[controller]" if filter_time else "", Problem, robot=robot, task=task, gains=gains, faults=faults,
                          horizon=horizon, weights=weights, scheme_name=scheme, solver=solver,
-                         quadrature=quadrature, filter_time=filter_time)
+                         quadrature=quadrature, filter_time=filter_time, constraints=constraints)
+
+    def constraints(self) -> PoleConstraints:
+        where = "[constraints]"
+        values = {key: self.number(where, key, self.get("constraints", key))
+                  for key in _SCHEMA["constraints"]}
+        return self.wrap(where, PoleConstraints, **values)
 
 
 def _toml_quote(text: str) -> str:

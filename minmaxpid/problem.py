@@ -13,6 +13,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .constraints import PoleConstraints
 from .discretize import make_scheme
 from .discretize.simulate import Trajectory, simulate
 from .discretize.stability import check_step
@@ -117,6 +118,8 @@ class Problem:
             'rectangle' (the paper's left sum, eq. 55) or 'ab4' (4th order; docs/quadrature.md).
         filter_time: T_f (s) of the controller's first-order measurement filter; 0 (default) =
             none, the paper's PID (:class:`~minmaxpid.loop.ClosedLoop`).
+        constraints: pole goals every tuned gain set must meet (:mod:`minmaxpid.constraints`;
+            default none).
     """
 
     robot: Robot
@@ -129,9 +132,12 @@ class Problem:
     solver: SolverOptions = dataclasses.field(default_factory=SolverOptions)
     quadrature: str = "rectangle"
     filter_time: float = 0.0
+    constraints: PoleConstraints = dataclasses.field(default_factory=PoleConstraints)
 
     def __post_init__(self):
         n = self.robot.n
+        if not isinstance(self.constraints, PoleConstraints):
+            raise ValueError(f"constraints must be a PoleConstraints, got {self.constraints!r}")
         if self.task.n != n:
             raise ValueError(f"q0 must have {n} entries (the robot has {n} joints), got {self.task.n}")
         if self.gains.n != n:

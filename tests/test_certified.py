@@ -8,6 +8,8 @@ four minutes, so it is not in the suite (docs/decisions.md, "The smallest certif
 dense eigen-solve of ``jax.hessian`` at μ*'s maximum is in tests/test_bisection.py.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -59,6 +61,21 @@ def test_smallest_mu_over_one_gain_matches_a_dense_scan():
     np.testing.assert_allclose(r.k[[0, 2]], k0[[0, 2]], rtol=1e-12)  # the fixed gains stay
     assert grid[j - 1] <= r.k[1] <= grid[j + 1]
     assert min(scan) * (1.0 - 1e-3) <= r.mu <= min(scan) * (1.0 + 1e-6)
+
+    # Under a decay floor that the scan's minimiser misses (issue 13, item 4), μ* is the
+    # feasible part of the same scan: on its boundary, never below the constrained minimum.
+    from minmaxpid.constraints import PoleConstraints
+    loop = g.problem.loop
+    decay = lambda kd: PoleConstraints().margins(loop, np.r_[k0[0], kd, k0[2]]).decay  # noqa: E731
+    floor = decay(grid[j + 5])  # the slowest pole speeds up with K_D on this grid
+    assert decay(r.k[1]) < floor, "the floor must cut off the unconstrained minimiser"
+    feasible = [m for kd, m in zip(grid, scan) if decay(kd) >= floor]
+    gc = dataclasses.replace(g, problem=g.problem.replace(
+        constraints=PoleConstraints(min_decay=floor)))
+    rc = smallest_mu(gc, np.r_[k0[0], grid[-1], k0[2]], free=[1], rtol=1e-7)
+    assert rc.threshold is not None, rc.reason
+    assert decay(rc.k[1]) >= floor  # the result meets the constraint
+    assert min(scan) <= rc.mu <= min(feasible) * (1.0 + 1e-6)
 
 
 def test_bad_input_is_refused():

@@ -121,7 +121,7 @@ def test_expression_in_a_file_names_key_and_text(tmp_path):
 def test_unknown_table(tmp_path):
     path = edited(tmp_path, "[solver]", "[solvr]")
     raises_config(path, "unknown table [solvr]",
-                  "valid tables: controller, evaluation, faults, gains, horizon")
+                  "valid tables: constraints, controller, evaluation, faults, gains, horizon")
 
 
 @pytest.mark.parametrize("table, anchor, key", [

@@ -160,6 +160,28 @@ def _smallest(synthesis: "Synthesis", n: int) -> dict[str, Any]:
             "certificate": proof}
 
 
+def _constraints(synthesis: "Synthesis") -> dict[str, Any]:
+    """The pole constraints and the margins of every gain set the synthesis returns."""
+    p = synthesis.game.problem
+    c = p.constraints
+    out: dict[str, Any] = {"min_decay": c.min_decay, "min_damping": c.min_damping,
+                           "active": c.active,
+                           "note": "poles of the loop linearised at the set-point (phi = 0); "
+                                   "decay = min -Re(lambda) in 1/s, damping = min "
+                                   "-Re(lambda)/|lambda|; every trial outside them is refused"}
+    sets = {"initial": p.k0}
+    if synthesis.saddle is not None:
+        sets["tuned"] = synthesis.saddle.k
+    sm = synthesis.smallest
+    if sm is not None and sm.threshold is not None:
+        sets["mu_star"] = sm.k
+    out["margins"] = {name: c.margins(p.loop, k).to_json() for name, k in sets.items()}
+    start = synthesis.initial.get("constraints")
+    if start is not None:
+        out["start_gains"] = start["start_gains"]
+    return out
+
+
 def _problem(synthesis: "Synthesis", config: str | None) -> dict[str, Any]:
     game = synthesis.game
     p = game.problem
@@ -230,6 +252,7 @@ def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Traject
         "mu_lower_note": "local: the bisection's saddle solve lost concavity there from a concave "
                          "start; not a proven lower bound of mu (none is claimed)",
         "mu_star": _smallest(synthesis, n),
+        "constraints": _constraints(synthesis),
         "J": None if s is None else s.J,
         "J_note": "game value J(k*, phi*, delta*; mu) = tau sum(q_hat'Q q_hat + u'R u - "
                   "mu |phi|^2) - mu delta'P0 delta at the saddle point of mu = mu_u",

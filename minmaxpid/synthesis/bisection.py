@@ -34,6 +34,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..constraints import feasible_gains
 from .._jax import jnp
 from . import riccati
 from .bounds import DEFAULT_CEILING, DEFAULT_FLOOR, gains_at_bounds
@@ -71,7 +72,8 @@ class Synthesis:
         status: "converged" (μ-bracket closed, final saddle converged with every check passing),
             "not a minimum in k" (bracket closed at a stationary, concave point whose reduced
             Hessian in k is not positive definite), "bracket not closed" (max bisection steps)
-            or "no feasible mu" (no trial reached a saddle point).
+            "no feasible mu" (no trial reached a saddle point) or "infeasible constraints" (no
+            gains near the initial ones meet the problem's pole constraints; nothing solved).
         reason: in words.  preset: the game's preset.  game: the game solved.
         mu: certified μ_u (None without one).  gamma: √μ_u.  mu_lower: the bracket's lower end.
         saddle: the saddle point at μ_u (k*, δ*, φ*, J*, checks, Newton history), or None.
@@ -188,10 +190,26 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
     mu_c0 = _threshold(game, game.zero_point(), 1.0)
     info["threshold"] = mu_c0
     k_start, mu_start = game.problem.k0, mu_c0
+    constraints = game.problem.constraints
+    if constraints.active:
+        # Every trial below is refused outside the constraints, so the start must meet them.
+        k_start, margins = feasible_gains(game.problem.loop, k_start, constraints)
+        info["constraints"] = {"min_decay": constraints.min_decay,
+                               "min_damping": constraints.min_damping,
+                               "start_gains": k_start.tolist(), "start": margins.to_json()}
+        if not margins.ok:
+            return Synthesis("infeasible constraints",
+                             "no gains within a factor 100 of the initial ones meet the pole "
+                             f"constraints; the best found: "
+                             f"{constraints.violation(game.problem.loop, k_start)}",
+                             game.preset, game, None, None, 0.0, None, (), info,
+                             time.perf_counter() - t0)
+        if not np.array_equal(k_start, game.problem.k0):
+            mu_start = _threshold(game, game.zero_point(k_start), 1.0)
     if options.descend:
         if progress is not None:
-            progress({"event": "descent", "mu_c0": mu_c0})
-        descent = descend_threshold(game, max_iterations=options.descent_iterations,
+            progress({"event": "descent", "mu_c0": mu_start})
+        descent = descend_threshold(game, k_start, max_iterations=options.descent_iterations,
                                     progress=progress)
         k_start, mu_start = descent.k, descent.mu_c
         info["descent"] = {"gains": descent.k.tolist(), "threshold": descent.mu_c,

@@ -41,7 +41,7 @@ from .._jax import jax, jnp
 from . import riccati
 from .game import Game, game_objective
 from .linesearch import StepRejected
-from .saddle import NewtonOptions, _args, _Game
+from .saddle import NewtonOptions, UnstableTrial, _args, _Game
 from .threshold import threshold_at
 
 MAX_DOUBLINGS = 12
@@ -55,8 +55,9 @@ class CertifiedThreshold:
     Attributes:
         status: "converged" (the last concave μ is within rtol of the branch's predicted end),
             "not converged" (trials exhausted: mu_c is still certified, the end is not located),
-            "no concave maximum" (no μ up to the last doubling reached one) or "unstable" (the
-            gains make the discrete loop unstable).  reason: one sentence.
+            "no concave maximum" (no μ up to the last doubling reached one), "unstable" (the
+            gains make the discrete loop unstable) or "inadmissible" (they violate the
+            problem's pole constraints).  reason: one sentence.
         k [n_k]: the gains.  mu_c: the smallest μ at which a concave maximum was reached (a
             certified value: every pivot and the stage-0 block are negative there), or inf.
         predicted: the branch's end predicted from the last trials (not a proof).
@@ -228,8 +229,9 @@ def certified_threshold(game: Game, k, *, start=None, mu_start: float | None = N
                  J=math.nan, point_threshold=math.nan, checks={}, gradient=None)
     try:
         G0.admissible(k)
-    except StepRejected as exc:
-        return CertifiedThreshold("unstable", str(exc), mu_c=math.inf, trials=(), sweeps=0, **empty)
+    except StepRejected as exc:  # unstable, or outside the pole constraints
+        status = "unstable" if isinstance(exc, UnstableTrial) else "inadmissible"
+        return CertifiedThreshold(status, str(exc), mu_c=math.inf, trials=(), sweeps=0, **empty)
     sweeps = 0
     if mu_start is None:
         sw0 = riccati.sweep(*_args(game), k, jnp.zeros(n_x), jnp.zeros_like(f0), jnp.asarray(1.0))

@@ -93,6 +93,9 @@ def descend_threshold(game: Game, k=None, *, max_iterations: int = 40,
         k = np.exp(theta)
         try:
             p.check_stability(k)
+            why = p.constraints.violation(p.loop, k)
+            if why is not None:
+                raise ValueError(why)
             sw = riccati.sweep(scheme, weights, x_bar0, P0, jnp.asarray(k), zero_delta, zero_phi,
                                jnp.asarray(1.0))
             mu_hi = threshold_at(game, sw, 1.0, rtol=1e-3)

@@ -145,7 +145,7 @@ def tune_nominal(game: Game, options: NewtonOptions = NewtonOptions(), start=Non
     unstable: list[float] = []  # the current line search's steps α refused as unstable
 
     def admissible(k) -> None:
-        check_admissible(scheme, k, x_bar0, p.horizon.t_f)
+        check_admissible(scheme, k, x_bar0, p.horizon.t_f, p.constraints)
 
     def evaluate(k):
         J, g, H = _derivatives(scheme, weights, x_bar0, jnp.asarray(k), N)

@@ -178,9 +178,10 @@ class UnstableTrial(StepRejected):
     """A trial gain set refused because the loop would be unstable."""
 
 
-def check_admissible(scheme, k, x_bar0, t_f: float) -> None:
-    """Raise StepRejected unless every gain is positive, and UnstableTrial unless the loop is
-    stable under the scheme at the initial state x̄0 and at the set-point."""
+def check_admissible(scheme, k, x_bar0, t_f: float, constraints=None) -> None:
+    """Raise StepRejected unless every gain is positive and the gains meet the pole
+    constraints (:class:`~minmaxpid.constraints.PoleConstraints`, if given), and UnstableTrial
+    unless the loop is stable under the scheme at the initial state x̄0 and at the set-point."""
     k = np.asarray(k)
     if not np.all(k > 0):
         j = int(np.argmin(k))
@@ -190,6 +191,9 @@ def check_admissible(scheme, k, x_bar0, t_f: float) -> None:
         check_step(scheme, k, {"initial state": x_bar0, "set-point": np.zeros_like(x_bar0)}, t_f)
     except UnstableStepError as exc:
         raise UnstableTrial(f"unstable loop: {exc}") from None
+    why = None if constraints is None else constraints.violation(scheme.loop, k)
+    if why is not None:
+        raise StepRejected(f"constraint: {why}")
 
 
 class _Point(NamedTuple):
@@ -258,7 +262,7 @@ class _Game:
                       LINE_SEARCH)
 
     def admissible(self, k) -> None:
-        check_admissible(self.scheme, k, self.x_bar0, self.t_f)
+        check_admissible(self.scheme, k, self.x_bar0, self.t_f, self.game.problem.constraints)
 
 
 def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = NewtonOptions(),
