@@ -92,3 +92,24 @@ def test_config_reads_and_refuses_constraints():
             problem_from_dict({**CONFIG, "constraints": table})
     with pytest.raises(ValueError, match="min_damping must be"):
         PoleConstraints(min_damping=True)
+
+
+def test_every_gain_set_a_synthesis_returns_meets_the_constraints():
+    """The linear joint under min_decay = 0.1 1/s: the bisection's gains end on the boundary
+    (the floor binds) and μ*'s gains meet it too; result.json's margins say so."""
+    import dataclasses
+
+    from minmaxpid.report.synthesis import responses, synthesis_record
+    from minmaxpid.synthesis import SynthesisOptions
+    g = joint_game()
+    p = g.problem.replace(constraints=PoleConstraints(min_decay=0.1))
+    options = dataclasses.replace(SynthesisOptions.from_problem(p), descend=False,
+                                  certify_iterations=2)
+    res = synthesize(p, options=options)
+    assert res.gains is not None, res.reason
+    decay_tuned = closed_form(res.gains)[0]
+    assert 0.1 <= decay_tuned <= 0.1 * 1.01, "the floor binds the tuned gains"
+    assert res.smallest.threshold is not None and closed_form(res.smallest.k)[0] >= 0.1
+    margins = synthesis_record(res, responses(res))["constraints"]["margins"]
+    assert set(margins) == {"initial", "tuned", "mu_star"} and all(m["ok"] for m in margins.values())
+    assert margins["tuned"]["decay"] == pytest.approx(decay_tuned, rel=1e-9)

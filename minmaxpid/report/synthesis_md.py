@@ -124,6 +124,7 @@ def _result(r: Mapping[str, Any]) -> list[str]:
         ["J* (game value at the saddle point)", fmt(r["J"])],
         ["final saddle solve", f"{fmt(r['saddle_status'])}: {fmt(r['saddle_reason'])}"]]), ""]
     lines += _mu_star(r.get("mu_star"))
+    lines += _constraints(r.get("constraints"))
     if r["gains"] is None:
         return lines + ["No saddle point was found, so there are no tuned gains.", ""]
     g, g0 = r["gains"], r["initial"]["gains"]
@@ -233,6 +234,22 @@ def _mu_star(m: Mapping[str, Any] | None) -> list[str]:
                   + ("" if s0 is None else f", stage-0 block V_xx(0) − 2μP0 ≤ {fmt(s0, '.4g')} < 0")
                   + " (every pivot in result.json, `mu_star.certificate.pivots`).", ""]
     return lines
+
+
+def _constraints(c: Mapping[str, Any] | None) -> list[str]:
+    """The pole constraints and each gain set's slowest decay and least damping."""
+    if not c:
+        return []
+    rows = [[name, fmt(m["decay"], ".4g"), fmt(m["damping"], ".3g"), "yes" if m["ok"] else "no"]
+            for name, m in c.get("margins", {}).items()]
+    if c.get("active"):
+        head = (f"Pole constraints (every trial outside them refused): min_decay = "
+                f"{fmt(c['min_decay'], 'g')} 1/s, min_damping = {fmt(c['min_damping'], 'g')}. ")
+    else:
+        head = "No pole constraints (`[constraints]` min_decay, min_damping). "
+    return [head + "Poles of the loop linearised at the set-point:", "",
+            md_table(["gains", "slowest decay min −Re λ (1/s)", "least damping min ζ",
+                      "meets the constraints"], rows), ""]
 
 
 def _descent(initial: Mapping[str, Any]) -> list[str]:
