@@ -84,5 +84,22 @@ def energy(A_a, C, xi0, T):
 
 
 def response(A_a, C, xi0, t):
-    """C ξ(t) for each t (scalar output), [len(t)]."""
-    return np.array([(C @ expm(A_a * s) @ xi0)[0] for s in np.atleast_1d(t)])
+    """C ξ(t) for each t (scalar output), [len(t)].
+
+    A long uniform grid (the tests' search grids, up to 40001 points) steps ξ by one exponential
+    of the spacing, ξ(t_{j+1}) = e^{A h} ξ(t_j): rounding grows like j·ε, ~10⁻¹¹ at the end, and
+    the tests only locate a maximum or a crossing on the grid before refining it with the
+    pointwise exponential below. Any other t: e^{A t} at each point.
+    """
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    if len(t) > 64:
+        h = t[1] - t[0]
+        if h > 0 and np.allclose(np.diff(t), h, rtol=1e-9, atol=0.0):
+            E = expm(A_a * h)
+            x = expm(A_a * t[0]) @ xi0
+            out = np.empty(len(t))
+            for j in range(len(t)):
+                out[j] = (C @ x)[0]
+                x = E @ x
+            return out
+    return np.array([(C @ expm(A_a * s) @ xi0)[0] for s in t])

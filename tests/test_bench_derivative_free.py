@@ -16,17 +16,20 @@ bench = importlib.util.module_from_spec(SPEC)
 SPEC.loader.exec_module(bench)
 
 
+BUDGET = 3.0  # s per method: CMA-ES needs ~1 s to start (pycma), each method then 100s of steps
+
+
 def shifted_quadratic(theta):
     return 1.0 + float(np.sum((theta - math.log(2.0)) ** 2))
 
 
 @pytest.mark.parametrize("name", list(bench.METHODS))
 def test_method_meets_its_budget_and_finds_a_known_minimum(name):
-    objective = bench.Objective(shifted_quadratic, budget_s=5.0)
+    objective = bench.Objective(shifted_quadratic, budget_s=BUDGET)
     bench.METHODS[name](objective, np.zeros(3), 0)
     import time
     elapsed = time.perf_counter() - objective.t0
-    assert objective.evaluations > 0 and elapsed < 5.0 + 1.0, (name, elapsed)
+    assert objective.evaluations > 0 and elapsed < BUDGET + 1.0, (name, elapsed)
     # The value at the start is 1 + 3 (log 2)² = 2.44; every method must get well below it.
     assert objective.best < 1.05, (name, objective.best, objective.evaluations)
     assert np.all(np.abs(objective.best_theta) <= bench.BOX + 1e-12)

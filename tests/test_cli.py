@@ -134,15 +134,14 @@ def test_full_horizon_run_and_stdout(tmp_path, capsys):
 
 
 def test_python_dash_m(tmp_path):
-    out = tmp_path / "sub"
+    """The `python -m minmaxpid` entry point: a command that runs, and a refusal. (What simulate
+    computes is tested in-process above; a subprocess would compile it all again, ~40 s.)"""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [str(ROOT)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
-    result = subprocess.run([sys.executable, "-m", "minmaxpid", "simulate", PAPER, "--out",
-                             str(out), *SHORT], cwd=ROOT, env=env, capture_output=True,
-                            text=True, timeout=120)
+    result = subprocess.run([sys.executable, "-m", "minmaxpid", "list", "presets"], cwd=ROOT,
+                            env=env, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
-    assert "J(k, φ = 0) = " in result.stdout
-    assert (out / "summary.json").is_file()
+    assert "robust" in result.stdout and "paper" in result.stdout
     bad = subprocess.run([sys.executable, "-m", "minmaxpid", "simulate", str(tmp_path / "x.toml"),
                           "--out", str(tmp_path / "o")], cwd=ROOT, env=env,
                          capture_output=True, text=True, timeout=120)
