@@ -134,3 +134,24 @@ def test_smallest_certified_mu_is_recorded_and_rendered(result):
     text = "\n".join(_mu_star(record))
     assert f"μ* = {record['mu']:.6g}" in text and "no lower end is proven" in text
     assert "Proof at μ = (1 + 0.001)μ*" in text
+
+
+def test_no_lower_end_is_claimed_anywhere(result):
+    """Issue 13, item 2 (honest brackets): the bisection's μ_l is a local statement and μ* has no
+    proven lower end; result.json and report.md say so wherever a lower number appears."""
+    import json
+
+    from minmaxpid.report.outputs import json_ready
+    from minmaxpid.report.synthesis import responses, synthesis_record
+    from minmaxpid.report.synthesis_md import tune_markdown
+
+    record = json.loads(json.dumps(json_ready(synthesis_record(result, responses(result)))))
+    assert "not a proven lower bound" in record["mu_lower_note"]
+    assert "no lower end is proven" in record["mu_star"]["local"]
+    assert "lower bound" not in result.reason.replace("not a lower bound", "")
+    text = tune_markdown(record)
+    assert "(local, not a lower bound)" in text and "no lower end is proven" in text
+    for line in text.splitlines():  # every mention of a lower end or bound is negated
+        if "lower bound" in line or "lower end" in line:
+            assert any(w in line for w in ("not a lower bound", "no lower end", "not a proven",
+                                           "local")), line
