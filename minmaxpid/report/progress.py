@@ -52,8 +52,10 @@ class ProgressPrinter:
             self.say(f"simulated {event['done']}/{event['total']} systems "
                      f"(class {event['class']})")
         elif event.get("event") == "descent":
-            self.say(f"descending the concavity threshold over the gains from the initial "
-                     f"gains' μ_c = {event['mu_c0']:.6g}")
+            start = ("gains moved inside the pole constraints" if event.get("moved")
+                     else "initial gains")
+            self.say(f"descending the concavity threshold over the gains from the {start}' "
+                     f"μ_c = {event['mu_c0']:.6g}")
         else:  # an event this printer does not know yet: its scalar fields
             fields = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}"
                                for k, v in event.items() if k != "event"

@@ -208,7 +208,8 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
             mu_start = _threshold(game, game.zero_point(k_start), 1.0)
     if options.descend:
         if progress is not None:
-            progress({"event": "descent", "mu_c0": mu_start})
+            progress({"event": "descent", "mu_c0": mu_start,
+                      "moved": not np.array_equal(k_start, game.problem.k0)})
         descent = descend_threshold(game, k_start, max_iterations=options.descent_iterations,
                                     progress=progress)
         k_start, mu_start = descent.k, descent.mu_c
