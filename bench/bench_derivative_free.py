@@ -152,7 +152,7 @@ def main(argv=None) -> int:
     game = Game.from_preset(problem, "robust")
     theta0 = np.log(np.asarray(problem.k0, dtype=np.float64))
     mu_c = make_mu_c(game)
-    print(f"{args.config}: N = {args.N}, t_f = {t_f} s, {os.cpu_count()} cores, seed {args.seed}")
+    print(f"{args.config}: N = {args.N}, t_f = {t_f} s, {os.cpu_count()} cores, seed {args.seed}", flush=True)
     t = time.perf_counter()
     mu0 = mu_c(theta0)  # compiles the objective before anything is timed
     print(f"μ_c at the initial gains: {mu0:.6g} (compile + first evaluation {time.perf_counter() - t:.1f} s)")
@@ -163,14 +163,18 @@ def main(argv=None) -> int:
           f"{res.evaluations} μ_c evaluations, {res.status}")
     print(f"derivative-free budget per method: {budget:.1f} s\n")
     rows = [("ours", res.mu, res.evaluations, t_ours)]
+
+    def line(name, mu, n, s):  # printed as each method ends: a long run keeps what it has
+        print(f"{name:48s} {mu:10.6g} {n:6d} {s:7.1f} {mu / res.mu - 1:+8.2%}", flush=True)
+
+    print(f"{'method':48s} {'best μ_c':>10s} {'evals':>6s} {'time/s':>7s} {'vs ours':>8s}")
+    line(*rows[0])
     for name in args.methods:
         objective = Objective(mu_c, budget)
         METHODS[name](objective, theta0, args.seed)
         rows.append((name, objective.best, objective.evaluations,
                      time.perf_counter() - objective.t0))
-    print(f"{'method':48s} {'best μ_c':>10s} {'evals':>6s} {'time/s':>7s} {'vs ours':>8s}")
-    for name, mu, n, s in rows:
-        print(f"{name:48s} {mu:10.6g} {n:6d} {s:7.1f} {mu / res.mu - 1:+8.2%}")
+        line(*rows[-1])
     best_df = min(mu for _, mu, _, _ in rows[1:]) if len(rows) > 1 else math.inf
     beaten = best_df < res.mu * (1 - 0.01)
     print(f"\nbest derivative-free / ours − 1 = {best_df / res.mu - 1:+.2%}: "
