@@ -94,8 +94,7 @@ class PoleConstraints:
             return None
         m = self.margins(loop, k)
         if m.decay_margin < 0.0:
-            slow = m.poles[int(np.argmin(-m.poles.real))]
-            return (f"pole {_fmt(slow)} 1/s decays at {m.decay:.4g} 1/s, below min_decay = "
+            return (f"pole {_fmt(m.poles[0])} 1/s decays at {m.decay:.4g} 1/s, below min_decay = "
                     f"{self.min_decay:g} 1/s")
         if m.damping_margin < 0.0:
             return (f"pole {_fmt(m.worst)} 1/s has damping {m.damping:.4g}, below min_damping = "

@@ -61,7 +61,7 @@ def test_the_feasibility_phase_finds_gains_that_meet_the_constraints():
     assert m.ok and closed_form(k)[1] >= 0.5
     assert np.all(np.abs(np.log(k / k_bad)) <= math.log(100.0) + 1e-9)
     same, m0 = feasible_gains(loop, g.problem.k0, PoleConstraints(min_damping=0.1))
-    assert same is not None and np.array_equal(same, g.problem.k0) and m0.ok
+    assert np.array_equal(same, g.problem.k0) and m0.ok
 
 
 def test_infeasible_constraints_give_a_status_before_any_solve():

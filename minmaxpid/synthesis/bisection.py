@@ -204,12 +204,12 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
                              f"{constraints.violation(game.problem.loop, k_start)}",
                              game.preset, game, None, None, 0.0, None, (), info,
                              time.perf_counter() - t0)
-        if not np.array_equal(k_start, game.problem.k0):
-            mu_start = _threshold(game, game.zero_point(k_start), 1.0)
+    moved = not np.array_equal(k_start, game.problem.k0)  # by the pole constraints' phase
+    if moved:
+        mu_start = _threshold(game, game.zero_point(k_start), 1.0)
     if options.descend:
         if progress is not None:
-            progress({"event": "descent", "mu_c0": mu_start,
-                      "moved": not np.array_equal(k_start, game.problem.k0)})
+            progress({"event": "descent", "mu_c0": mu_start, "moved": moved})
         descent = descend_threshold(game, k_start, max_iterations=options.descent_iterations,
                                     progress=progress)
         k_start, mu_start = descent.k, descent.mu_c

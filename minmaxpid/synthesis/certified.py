@@ -13,10 +13,10 @@ bisection's μ*, at a maximiser far from 0).
 How. Continuation of the maximiser's branch downwards in μ. Each trial μ runs the maximiser's
 Newton ascent (the O(N) Riccati step of :mod:`.riccati`) from the last maximum moved along the
 branch's tangent dw/dμ = H⁻¹Mw; at the maximum reached, the point threshold m(μ) = λ_max(∇²J_0, M)
-(Riccati bisection) gives the margin h(μ) = μ − m(μ) > 0. Where the branch ends at a fold,
-h² is linear in μ (h ∝ √(μ − μ_c)), so a secant on h² predicts μ_c; where the Hessian does not
-depend on w (a linear loop) m is constant and is μ_c. The next trial sits just above the lower
-prediction. Stop when the Hessian at the last maximum is within rtol of singular, or when a step
+(inverse iteration on the factorised Hessian, a lower bound) gives the margin h(μ) = μ − m(μ) > 0.
+Near the branch's end h vanishes like (μ − μ_c)^p, p = ½ at a fold and p = 1 where the Hessian
+hardly depends on w (for a linear loop m is constant and is μ_c); secants on h and on h² predict
+μ_c (:func:`_fold_secants`), and the next trial sits just above a prediction. Stop when the Hessian at the last maximum is within rtol of singular, or when a step
 of rtol below it fails (a local statement: the branch followed ends there).
 
 Gradient (envelope theorem at the fold). At (w_c, μ_c), F = ∇_w J = 0 and Hv = 0. Differentiating
@@ -100,19 +100,23 @@ def _mixed_derivative(scheme, weights, x_bar0, P0, k, delta, phi, v_delta, v_phi
     return jax.jacfwd(slope)(k)
 
 
+def _start_vector(game: Game):
+    """The inverse iterations' start (v_δ, v_φ): a fixed random vector, reproducible bit for bit."""
+    p = game.problem
+    rng = np.random.default_rng(0)
+    v_delta = jnp.asarray(rng.standard_normal(p.loop.n_x)) if game.with_delta \
+        else jnp.zeros(p.loop.n_x)
+    return v_delta, jnp.asarray(rng.standard_normal((p.horizon.N, p.loop.n_phi)))
+
+
 def _top_direction(game: Game, sw, mu_ref: float, mu_s: float, iterations: int = 6, start=None):
     """Top generalised eigenvector of (∇²J_0, M) at the sweep's point, by M-weighted inverse
     iteration at μ_s just above the point threshold (H(μ_s) ≺ 0, nearly singular), from start
     (v_δ, v_φ) or a fixed random vector; vᵀMv = 1."""
     p = game.problem
-    n_x, N, n_phi, tau = p.loop.n_x, p.horizon.N, p.loop.n_phi, p.horizon.tau
+    n_x, tau = p.loop.n_x, p.horizon.tau
     P0 = jnp.asarray(game.P0_array)
-    if start is None:
-        rng = np.random.default_rng(0)  # fixed: reproducible bit for bit
-        v_delta = jnp.asarray(rng.standard_normal(n_x)) if game.with_delta else jnp.zeros(n_x)
-        v_phi = jnp.asarray(rng.standard_normal((N, n_phi)))
-    else:
-        v_delta, v_phi = start
+    v_delta, v_phi = _start_vector(game) if start is None else start
     for _ in range(iterations):
         v_delta, v_phi = riccati.solve_block(n_x, game.with_delta, sw, P0, tau, mu_ref, mu_s,
                                              2.0 * (P0 @ v_delta), 2.0 * tau * v_phi)
@@ -132,23 +136,18 @@ def _point_threshold(game: Game, sw, mu: float, v=None, *, rtol: float, iteratio
     ratio (μ − λ_1)/(μ − λ_2) → 0 and two or three solves suffice; the last direction of the
     previous maximum (v) starts it. Replaces a bisection over ~25 P-only sweeps (issue 13, item 5).
 
-    Returns: (m, (v_δ, v_φ) with vᵀMv = 1, solves).
+    Returns: (m, (v_δ, v_φ) with vᵀMv = 1).
     """
     p = game.problem
-    n_x, N, n_phi, tau = p.loop.n_x, p.horizon.N, p.loop.n_phi, p.horizon.tau
+    n_x, tau = p.loop.n_x, p.horizon.tau
     P0 = jnp.asarray(game.P0_array)
-    if v is None:
-        rng = np.random.default_rng(0)  # fixed: reproducible bit for bit
-        v = (jnp.asarray(rng.standard_normal(n_x)) if game.with_delta else jnp.zeros(n_x),
-             jnp.asarray(rng.standard_normal((N, n_phi))))
-    v_d, v_f = v
+    v_d, v_f = _start_vector(game) if v is None else v
     scale = math.sqrt(_m_product(game, v_d, v_f, v_d, v_f))
     v_d, v_f = v_d / scale, v_f / scale
-    m_last, solves = -math.inf, 0
+    m_last = -math.inf
     for _ in range(iterations):
         x_d, x_f = riccati.solve_block(n_x, game.with_delta, sw, P0, tau, mu, mu,
                                        2.0 * (P0 @ v_d), 2.0 * tau * v_f)
-        solves += 1
         theta = _m_product(game, v_d, v_f, x_d, x_f)
         if not theta > 0.0:  # H(μ) is not negative definite here: not a concave point
             raise ValueError(f"the Hessian at μ = {mu:.6g} is not negative definite")
@@ -158,19 +157,15 @@ def _point_threshold(game: Game, sw, mu: float, v=None, *, rtol: float, iteratio
         if m - m_last <= 0.01 * rtol * mu:
             break
         m_last = m
-    return m, (v_d, v_f), solves
+    return m, (v_d, v_f)
 
 
-def _fold_gradient(game: Game, k, pt, mu: float, m: float, v=None) -> np.ndarray:
-    """vᵀ ∂_k∇_w J_0 / vᵀMw at a maximum pt of μ (threshold m < μ there), v its top direction
-    (inverse iteration, from v when given)."""
+def _fold_gradient(game: Game, k, pt, mu: float, v) -> np.ndarray:
+    """vᵀ ∂_k∇_w J_0 / vᵀMw at a maximum pt of μ, v its top direction from :func:`_point_threshold`."""
     p = game.problem
-    # From v, polished at μ itself: H(μ) ≺ 0 is proven there, while m (a lower bound of the
-    # point threshold) may sit below the true one, so a shift between them could be indefinite.
-    if v is None:
-        v_d, v_f = _top_direction(game, pt.sweep, mu, m + 0.5 * (mu - m))
-    else:
-        v_d, v_f = _top_direction(game, pt.sweep, mu, mu, iterations=3, start=v)
+    # Polished at μ itself: H(μ) ≺ 0 is proven there, while m (a lower bound of the point
+    # threshold) may sit below the true one, so a shift between them could be indefinite.
+    v_d, v_f = _top_direction(game, pt.sweep, mu, mu, iterations=3, start=v)
     num = np.asarray(_mixed_derivative(p.scheme, p.weights, jnp.asarray(p.x0),
                                        jnp.asarray(game.P0_array), k, pt.delta, pt.phi, v_d, v_f))
     return num / _m_product(game, v_d, v_f, pt.delta, pt.phi)
@@ -263,7 +258,7 @@ def certified_threshold(game: Game, k, *, start=None, mu_start: float | None = N
     status, reason = "not converged", f"{max_trials} trials did not locate the branch's end"
     for _ in range(max_trials + 1):
         if not concave or concave[-1][0] != hi_mu:  # a new maximum (not a return after a failure)
-            m, v, solves = _point_threshold(game, hi_pt.sweep, hi_mu, v, rtol=rtol)
+            m, v = _point_threshold(game, hi_pt.sweep, hi_mu, v, rtol=rtol)
             trials.append((hi_mu, True, m))
             concave.append((hi_mu, m))
             points = (points + [(hi_pt, v)])[-2:]
@@ -311,8 +306,8 @@ def certified_threshold(game: Game, k, *, start=None, mu_start: float | None = N
     if status == "converged":
         # The fold formula at the last two maxima, extrapolated linearly in h = μ − m to h = 0:
         # near a fold the maximum moves like h, so one formula alone is off by O(h).
-        grads = [_fold_gradient(game, k, pt, mu_i, m_i, v_i)
-                 for (pt, v_i), (mu_i, m_i) in zip(points, concave[-len(points):])]
+        grads = [_fold_gradient(game, k, pt, mu_i, v_i)
+                 for (pt, v_i), (mu_i, _) in zip(points, concave[-len(points):])]
         gradient = grads[-1]
         if len(grads) == 2:
             h0, h1 = (mu_i - m_i for mu_i, m_i in concave[-2:])
