@@ -21,3 +21,34 @@ def _fixed_seeds():
     random.seed(0)
     np.random.seed(0)
     yield
+
+
+# With `-n 2`, xdist's default "load" schedule splits a module's tests between the workers, and
+# each worker then builds that module's shared fixtures again: the real `tune` of
+# tests/test_cli_tune.py and the compiled games of tests/test_riccati.py cost minutes each.
+# "loadgroup" keeps the tests that share a module-scoped fixture on one worker and still hands
+# every other test out one by one. The workers re-parse the command line before xdist fills in
+# its default, so the controller tells them through their workerinput.
+def pytest_cmdline_main(config):  # runs after xdist's own (tryfirst), before the session
+    if getattr(config.option, "dist", "no") == "load":
+        config.option.dist = "loadgroup"
+    if getattr(config, "workerinput", {}).get("minmaxpid_loadgroup"):
+        config.option.loadgroup = True
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node):  # xdist's hook, on the controller, for each worker
+    node.workerinput["minmaxpid_loadgroup"] = node.config.getvalue("dist") == "loadgroup"
+
+
+def pytest_configure(config):  # known without xdist too (`-p no:xdist`)
+    config.addinivalue_line("markers", "xdist_group(name): run these tests on one xdist worker")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        defs = info.name2fixturedefs.values() if info is not None else ()
+        # tmp_path_factory is session-scoped but cheap: it does not tie a test to a worker.
+        if any(d[-1].scope in ("module", "class", "package") for d in defs):
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))

@@ -26,7 +26,7 @@ def test_readme_python_example_runs(capsys):
     assert all(f"{b['gain']} at its {b['bound']} bound" in result.status_line
                for b in result.at_bounds)
     judged = namespace["judged"]
-    assert judged.monte_carlo.samples == 8 and set(judged.metrics["bias p1"]) == {"initial", "tuned"}
+    assert judged.monte_carlo.samples == 4 and set(judged.metrics["bias p1"]) == {"initial", "tuned"}
     # Judged with the game's weights (R = 1e-4·I), as the example says, and its comment holds:
     # the tuned gains' incremental gain on the bias is within the certified μ*.
     game = namespace["game"]
