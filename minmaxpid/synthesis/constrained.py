@@ -1,0 +1,397 @@
+"""The constrained saddle point at a fixed μ: the best gains that keep the maximiser's problem concave.
+
+    constrained_saddle(game, mu, start, *, margin=1e-3, options=NewtonOptions()) -> ConstrainedSaddle
+
+At fixed μ the minimiser wants min_k V(k), V(k) = max_w J(k, w; μ), but V is a certified bound
+only where the maximiser's problem is concave at its maximum w*(k): where the point threshold
+m(k) = λ_max(∇²_w J_0(k, w*), M) lies below μ. The minimum over the gains often sits on that
+wall (issue 13: the bisection read such a μ as "infeasible"). Here the wall is a constraint,
+
+    min_k V(k)   subject to   c(k) = 1 − η − m(k)/μ ≥ 0,   gain bounds,   pole constraints,
+
+and the solution is a KKT point: ∇V = λ∇c with λ ≥ 0, λc = 0 (η = ``margin`` keeps a proven
+margin: the Hessian at the maximum is at most −ημM).
+
+Derivatives, all exact. ∇V = ∂_kJ at w* (envelope theorem; the sweep's reduced gradient).
+∇m by Hellmann–Feynman at the top generalised eigenvector v (vᵀMv = 1) with the maximum moving:
+
+    dm/dk = ∂_k s + xᵀ ∂_k∇_w J_0,   s(k, w) = vᵀ∇²_w J_0(k, w) v,   x = −H⁻¹∇_w s,
+
+where dw*/dk = −H⁻¹∂_k∇_w J gives the second term; ∇s by forward over forward
+over reverse mode, x by one O(N) solve with the Riccati factorisation at the maximum. Checked
+against central differences of m in tests/test_constrained.py.
+
+Method. First the unconstrained Newton saddle solve (:func:`.saddle.solve_saddle`) from the
+start: if it converges with the wall inactive (c ≥ 0), that is the answer (λ = 0). Otherwise
+SLSQP in θ = log k from the better of the two points, with these gradients; a trial whose
+maximiser loses concavity or whose gains are unstable is refused by a large merit, from which
+SLSQP's line search backs off. The KKT conditions are then checked independently of SLSQP
+(multipliers by least squares on the active constraints).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from functools import partial
+
+import numpy as np
+import scipy.optimize
+
+from .._jax import jax, jnp
+from . import riccati
+from .certified import _mixed_derivative, _start_vector
+from .game import Game, game_objective
+from .linesearch import StepRejected
+from .saddle import NewtonOptions, _Game, solve_saddle
+
+ACTIVE = 1e-4   # how far SLSQP may leave a constraint violated (relative)
+NEAR = 1e-2     # constraints this close to their bound are candidates for the KKT check
+KKT_TOL = 1e-3  # stationarity residual, relative to ‖∇V‖∞ in log k
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ConstrainedSaddle:
+    """Outcome of :func:`constrained_saddle` (NumPy arrays).
+
+    Attributes:
+        status: "converged" (a KKT point: stationary, multipliers ≥ 0, a concave maximum; an
+            interior saddle point has no active constraint), "not converged" (the KKT check
+            failed: reason says how) or "failed" (the start has no concave maximum at μ).
+        reason: one sentence.  mu: the L2-gain weight.  k [n_k], delta [n_x], phi [N, n_phi]:
+            the saddle point.  J: V(k) = J at the maximum.  point_threshold: m(k).
+        active: names of the active constraints ("concavity wall", "K_I1 lower bound",
+            "min_decay", "min_damping").  multipliers: {name: λ} (≥ 0; in units of J per unit
+            of each constraint's scaled value, log-gain derivatives).
+        kkt: {"stationarity": ‖∇V − Σλ∇c‖∞ / ‖∇V‖∞ over the free gains, "complementarity",
+            "wall": c(k)}.  method: "newton" (interior) or "slsqp".  evaluations: V evaluations.
+        seconds: wall time.
+    """
+
+    status: str
+    reason: str
+    mu: float
+    k: np.ndarray
+    delta: np.ndarray
+    phi: np.ndarray
+    J: float
+    point_threshold: float
+    active: tuple
+    multipliers: dict
+    kkt: dict
+    method: str
+    evaluations: int
+    seconds: float
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+    @property
+    def gamma(self) -> float:
+        return math.sqrt(self.mu)
+
+
+@partial(jax.jit, static_argnums=(1,))
+def _curvature_gradient(scheme, weights, x_bar0, P0, k, delta, phi, v_delta, v_phi):
+    """The gradient in (k, δ, φ) of s = vᵀ∇²_w J_0(k, w)v: the second derivative along v of
+    ∇J_0 (forward over forward over reverse; it compiles in about half the time of reverse over
+    forward over forward and runs twice as fast)."""
+    def grad_along(e):
+        return jax.grad(lambda k_, d_, f_: game_objective(scheme, weights, x_bar0, P0, k_, d_, f_,
+                                                          0.0), argnums=(0, 1, 2))(
+            k, delta + e * v_delta, phi + e * v_phi)
+
+    def slope(e):
+        return jax.jvp(grad_along, (e,), (1.0,))[1]
+    return jax.jvp(slope, (0.0,), (1.0,))[1]
+
+
+def threshold_gradient(game: Game, mu: float, pt, v):
+    """dm/dk [n_k] at a concave maximum pt of μ with its top direction v (vᵀMv = 1)."""
+    p = game.problem
+    n_x, tau = p.loop.n_x, p.horizon.tau
+    P0 = jnp.asarray(game.P0_array)
+    args = (p.scheme, p.weights, jnp.asarray(p.x0), P0, pt.k, pt.delta, pt.phi)
+    s_k, s_d, s_f = _curvature_gradient(*args, *v)
+    if not game.with_delta:
+        s_d = jnp.zeros_like(s_d)
+    x_d, x_f = riccati.solve_block(n_x, game.with_delta, pt.sweep, P0, tau, mu, mu, s_d, s_f)
+    return np.asarray(s_k) + np.asarray(_mixed_derivative(*args, x_d, x_f))
+
+
+def top_eigenpair(game: Game, sw, mu: float, start=None, *, tol: float = 1e-10,
+                  max_steps: int = 40):
+    """m = λ_max(∇²J_0, M) at a concave maximum of μ and its eigenvector, by Lanczos.
+
+    Lanczos in the M-inner product on A = (μM − ∇²J_0)⁻¹M (self-adjoint and positive definite there;
+    one O(N) solve per step, full reorthogonalisation), whose top eigenvalue is 1/(μ − λ_max).
+    Inverse iteration (:func:`.certified._point_threshold`) converges like the gap ratio
+    (μ − λ_1)/(μ − λ_2), which is close to 1 away from the wall: its m and direction are then
+    too rough for a gradient; Lanczos converges with the square root of it. The Ritz value is a
+    lower bound of the top eigenvalue, so m is a lower bound too.
+
+    Returns (m, (v_δ, v_φ) with vᵀMv = 1, steps).
+    """
+    p = game.problem
+    n_x, tau, N, n_phi = p.loop.n_x, p.horizon.tau, p.horizon.N, p.loop.n_phi
+    P0 = np.asarray(game.P0_array)
+    P0j = jnp.asarray(P0)
+
+    def split(x):
+        return x[:n_x], x[n_x:].reshape(N, n_phi)
+
+    def m_apply(x):  # M x
+        d, f = split(x)
+        return np.concatenate([2.0 * (P0 @ d) if game.with_delta else np.zeros(n_x),
+                               2.0 * tau * f.ravel()])
+
+    def a_apply(x):  # (μM − ∇²J_0)⁻¹ M x
+        b = m_apply(x)
+        d, f = riccati.solve_block(n_x, game.with_delta, sw, P0j, tau, mu, mu,
+                                   jnp.asarray(b[:n_x]), jnp.asarray(b[n_x:].reshape(N, n_phi)))
+        return np.concatenate([np.asarray(d) if game.with_delta else np.zeros(n_x),
+                               np.asarray(f).ravel()])
+
+    if start is None:
+        start = _start_vector(game)
+    q = np.concatenate([np.asarray(start[0]), np.asarray(start[1]).ravel()])
+    if not game.with_delta:
+        q[:n_x] = 0.0
+    basis, alphas, betas = [], [], []
+    q = q / math.sqrt(q @ m_apply(q))
+    theta = y = None
+    for j in range(max_steps):
+        basis.append(q)
+        z = a_apply(q)
+        a = float(z @ m_apply(q))
+        alphas.append(a)
+        Q = np.stack(basis, axis=1)
+        MQ = np.stack([m_apply(b_vec) for b_vec in basis], axis=1)
+        for _ in range(2):  # full reorthogonalisation in the M-inner product, twice
+            z = z - Q @ (MQ.T @ z)
+        beta = math.sqrt(max(float(z @ m_apply(z)), 0.0))
+        T = np.diag(alphas) + np.diag(betas, 1) + np.diag(betas, -1)
+        vals, vecs = np.linalg.eigh(T)
+        theta, y = vals[-1], vecs[:, -1]
+        if not theta > 0.0:
+            raise ValueError(f"the Hessian at μ = {mu:.6g} is not negative definite")
+        if beta * abs(y[-1]) <= tol * theta or beta == 0.0:
+            break
+        betas.append(beta)
+        q = z / beta
+    v = np.stack(basis, axis=1) @ y
+    v = v / math.sqrt(v @ m_apply(v))
+    d, f = split(v)
+    return mu - 1.0 / theta, (jnp.asarray(d), jnp.asarray(f)), j + 1
+
+
+class _Evaluator:
+    """V, m and their gradients at gains k, each maximum warm-starting the next."""
+
+    def __init__(self, game: Game, mu: float, options: NewtonOptions, start):
+        self.game, self.mu = game, float(mu)
+        self.G = _Game(game, mu, options)
+        self.tol = 0.1 * options.tol
+        self.warm = start            # (δ, φ) of the last concave maximum
+        self.v = None                # its top direction
+        self.count = 0
+
+    def __call__(self, k):
+        """(pt, m, v) at k, or None when k is refused (unstable, outside the pole constraints,
+        or no concave maximum from the warm start)."""
+        self.count += 1
+        k = jnp.asarray(k)
+        try:
+            self.G.admissible(k)
+        except StepRejected:
+            return None
+        pt = self.G.inner(k, *self.warm, self.tol, 30)
+        if pt.failure is not None:
+            return None
+        try:
+            m, v, _ = top_eigenpair(self.game, pt.sweep, self.mu, self.v)
+        except ValueError:
+            return None
+        self.warm, self.v = (pt.delta, pt.phi), v
+        return pt, m, v
+
+
+def _kkt(grad_f, candidates) -> tuple[dict, float, float]:
+    """KKT multipliers of the nearly active constraints, independently of SLSQP.
+
+    candidates: (name, value c ≥ 0, gradient ∇c) in log k. Non-negative least squares on
+    ∇f = Σ λ_i ∇c_i (scipy.optimize.nnls). Returns ({name: λ} for λ > 0, the stationarity
+    residual ‖∇f − Σλ∇c‖∞ / ‖∇f‖∞, complementarity max λ_i c_i / ‖∇f‖∞).
+    """
+    scale = max(float(np.max(np.abs(grad_f))), 1e-300)
+    if not candidates:
+        return {}, 1.0 if np.any(grad_f) else 0.0, 0.0
+    A = np.stack([g for _, _, g in candidates], axis=1) / scale
+    lam, _ = scipy.optimize.nnls(A, grad_f / scale)
+    resid = float(np.max(np.abs(grad_f / scale - A @ lam)))
+    comp = max(float(l * c) for l, (_, c, _) in zip(lam, candidates))
+    return ({name: float(l * scale) for l, (name, _, _) in zip(lam, candidates) if l > 0.0},
+            resid, comp)
+
+
+def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-3,
+                       options: NewtonOptions = NewtonOptions(), max_iterations: int = 60
+                       ) -> ConstrainedSaddle:
+    """The constrained saddle point at μ (see the module docstring).
+
+    Args:
+        game: the game.  mu: the L2-gain weight (> 0).
+        start: (k [n_k], δ [n_x], φ [N, n_phi]): gains whose maximiser's problem is concave at μ
+            with their maximum (or a point near it), e.g. μ*'s gains and maximum.
+        margin: η, the relative margin kept from the wall (0 < η < 0.1).
+        options: the Newton solves' options (tolerance, gain bounds relative to the initial gains).
+        max_iterations: SLSQP iterations.
+    Returns:
+        :class:`ConstrainedSaddle`.
+    """
+    if not (isinstance(mu, (int, float, np.floating)) and math.isfinite(mu) and mu > 0):
+        raise ValueError(f"mu must be a finite positive number, got {mu!r}")
+    if not 0.0 < margin < 0.1:
+        raise ValueError(f"margin must be in (0, 0.1), got {margin!r}")
+    t0 = time.perf_counter()
+    p = game.problem
+    names = [f"K_{x}{j + 1}" for x in ("P", "D", "I") for j in range(p.n)]
+    k_init, d_init, f_init = game.zero_point() if start is None else start
+    k_init = np.asarray(k_init, dtype=np.float64)
+    if k_init.shape != (p.loop.n_k,) or not np.all(np.isfinite(k_init)) or np.any(k_init <= 0):
+        raise ValueError(f"start gains must be {p.loop.n_k} finite positive numbers, got {k_init!r}")
+    ev = _Evaluator(game, mu, options, (jnp.asarray(d_init), jnp.asarray(f_init)))
+    k0 = np.asarray(p.k0)
+    lo, hi = np.log(options.gain_floor * k0), np.log(options.gain_ceiling * k0)
+    wall_at = 1.0 - margin
+
+    def done(status, reason, k, pt, m, active=(), multipliers=None, kkt=None, method="slsqp"):
+        return ConstrainedSaddle(status, reason, float(mu), np.asarray(k), np.asarray(pt.delta),
+                                 np.asarray(pt.phi), float(pt.checks["J"]), float(m),
+                                 tuple(active), multipliers or {}, kkt or {}, method, ev.count,
+                                 time.perf_counter() - t0)
+
+    # The interior candidate: the unconstrained Newton saddle point from the start.
+    newton = solve_saddle(game, mu, (k_init, d_init, f_init), options)
+    if newton.status == "converged":
+        ev.warm = (jnp.asarray(newton.delta), jnp.asarray(newton.phi))
+        got = ev(newton.k)
+        if got is not None and got[1] <= wall_at * mu:
+            pt, m, _ = got
+            active = [f"{names[j]} {'lower' if newton.k[j] <= np.exp(lo[j]) * (1 + 1e-9) else 'upper'} bound"
+                      for j in newton.checks.get("active_bounds", [])]
+            return done("converged", f"an interior saddle point (‖∇J‖∞ = "
+                        f"{newton.checks['grad_inf']:.3g}); the concavity wall is inactive "
+                        f"(m = {m:.6g} < (1 − η)μ)", newton.k, pt, m, active,
+                        {a: 0.0 for a in active},
+                        {"stationarity": 0.0, "complementarity": 0.0,
+                         "wall": 1.0 - m / mu}, "newton")
+    # SLSQP starts from the better feasible one of the start and the Newton solve's last point
+    # (which stops where the wall blocked its line search).
+    ev.warm, ev.v = (jnp.asarray(d_init), jnp.asarray(f_init)), None
+    first = ev(k_init)
+    if first is None or first[1] > wall_at * mu:
+        return ConstrainedSaddle("failed", f"the start has no concave maximum with the margin "
+                                 f"η = {margin:g} at μ = {mu:.6g}", float(mu), k_init,
+                                 np.asarray(d_init), np.asarray(f_init), math.nan, math.nan, (),
+                                 {}, {}, "slsqp", ev.count, time.perf_counter() - t0)
+    if newton.status != "lost concavity":
+        saved = ev.warm, ev.v
+        ev.warm = (jnp.asarray(newton.delta), jnp.asarray(newton.phi))
+        again = ev(newton.k)
+        if again is not None and again[1] <= wall_at * mu \
+                and again[0].checks["J"] < first[0].checks["J"]:
+            first, k_init = again, np.asarray(newton.k)
+        else:
+            ev.warm, ev.v = saved
+    V_ref = max(abs(float(first[0].checks["J"])), 1e-12)
+    cache: dict[bytes, tuple] = {}
+    best = [k_init, first]
+    refused_value = [float(first[0].checks["J"]) / V_ref]
+
+    def evaluate(theta):
+        key = theta.tobytes()
+        if key not in cache:
+            k = np.exp(theta)
+            got = ev(k)
+            if got is None:
+                cache[key] = None
+            else:
+                pt, m, v = got
+                gV = np.asarray(pt.stage0.g_k) * k / V_ref
+                gm = threshold_gradient(game, mu, pt, v) * k / mu
+                cache[key] = (float(pt.checks["J"]) / V_ref, gV, wall_at - m / mu, -gm, got)
+                if wall_at - m / mu >= -ACTIVE and pt.checks["J"] < best[1][0].checks["J"]:
+                    best[:] = [k, got]
+                refused_value[0] = max(refused_value[0], cache[key][0])
+        return cache[key]
+
+    def fun(theta):
+        r = evaluate(theta)
+        return (refused_value[0] + 1.0) if r is None else r[0]
+
+    def jac(theta):
+        r = evaluate(theta)
+        return np.zeros_like(theta) if r is None else r[1]
+
+    def wall(theta):
+        r = evaluate(theta)
+        return -1.0 if r is None else r[2]
+
+    def wall_jac(theta):
+        r = evaluate(theta)
+        return np.zeros_like(theta) if r is None else r[3]
+
+    cons = [{"type": "ineq", "fun": wall, "jac": wall_jac}]
+    pc = p.constraints
+    pole_names = []
+    if pc.active:
+        scale = max(pc.min_decay, 1.0)
+        for name, field in (("min_decay", "decay_margin"), ("min_damping", "damping_margin")):
+            if getattr(pc, name) > 0.0:
+                pole_names.append(name)
+                cons.append({"type": "ineq", "fun": lambda t, f=field, s=(scale if name == "min_decay" else 1.0):
+                             getattr(pc.margins(p.loop, np.exp(t)), f) / s})
+    theta0 = np.clip(np.log(k_init), lo, hi)
+    res = scipy.optimize.minimize(fun, theta0, jac=jac, method="SLSQP",
+                                  bounds=list(zip(lo, hi)), constraints=cons,
+                                  options={"maxiter": max_iterations, "ftol": 1e-10})
+    k_best, (pt, m, v) = best
+    theta = np.log(k_best)
+    r = evaluate(theta)
+    grad_f = r[1] * V_ref  # dV/dlog k
+    c_wall = r[2]
+    # Nearly active constraints, each as (name, c ≥ 0, ∇c in log k), scaled like the wall.
+    candidates = []
+    if c_wall <= NEAR:
+        candidates.append(("concavity wall", c_wall, r[3] * V_ref))
+    for name, c in zip(pole_names, cons[1:]):
+        val = c["fun"](theta)
+        if val <= NEAR:
+            h = 1e-6
+            g = np.array([(c["fun"](theta + h * e) - c["fun"](theta - h * e)) / (2 * h)
+                          for e in np.eye(theta.size)])
+            candidates.append((name, val, g * V_ref))
+    for j in range(theta.size):
+        e = np.eye(theta.size)[j]
+        if theta[j] - lo[j] <= NEAR:
+            candidates.append((f"{names[j]} lower bound", theta[j] - lo[j], e * abs(grad_f).max()))
+        if hi[j] - theta[j] <= NEAR:
+            candidates.append((f"{names[j]} upper bound", hi[j] - theta[j], -e * abs(grad_f).max()))
+    lam, stationarity, comp = _kkt(grad_f, candidates)
+    # Bound multipliers were solved for with ∇c scaled by ‖∇V‖∞: back to J per unit log k.
+    lam = {n: (l * abs(grad_f).max() / abs(grad_f).max()) for n, l in lam.items()}
+    kkt = {"stationarity": stationarity, "complementarity": comp, "wall": float(c_wall),
+           "slsqp": str(res.message), "slsqp_iterations": int(res.nit)}
+    ok = stationarity <= KKT_TOL and comp <= KKT_TOL and c_wall >= -ACTIVE
+    active = tuple(lam)
+    why = (f"a KKT point: ‖∇V − Σλ∇c‖∞ = {stationarity:.2g} of ‖∇V‖∞, active: "
+           f"{', '.join(active) or 'none'}") if ok else (
+        f"the KKT check failed (stationarity {stationarity:.2g}, complementarity {comp:.2g}, "
+        f"wall {c_wall:.2g}); SLSQP: {res.message}")
+    return done("converged" if ok else "not converged", why, k_best, pt, m, active, lam, kkt)
+
+
+__all__ = ["ConstrainedSaddle", "constrained_saddle", "threshold_gradient"]

@@ -1,0 +1,130 @@
+"""The constrained saddle point at a fixed μ (issue 13, item 3): KKT at an active constraint, the
+threshold's gradient against central differences, the top eigenvalue against a dense solve.
+
+References: central differences of m(k) and V(k) (each a fresh maximiser solve); the generalised
+eigenvalues of the dense Hessian in (δ, φ) by ``jax.hessian`` and ``scipy.linalg.eigh``; a
+derivative-free check that no feasible gain set nearby does better.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+from helpers import joint_game, small_game
+
+from minmaxpid._jax import jnp
+from minmaxpid.constraints import PoleConstraints, feasible_gains
+from minmaxpid.synthesis import Game, concavity_threshold
+from minmaxpid.synthesis.certified import certified_threshold
+from minmaxpid.synthesis.constrained import (_Evaluator, constrained_saddle, threshold_gradient,
+                                              top_eigenpair)
+from minmaxpid.synthesis.game import dense_hessian
+from minmaxpid.synthesis.saddle import NewtonOptions
+
+
+def _maximum(game, k, mu_factor=1.05, rtol=1e-5):
+    ct = certified_threshold(game, k, rtol=rtol)
+    assert ct.converged, ct.reason
+    mu = mu_factor * ct.mu_c
+    ev = _Evaluator(game, mu, NewtonOptions(tol=1e-8), (jnp.asarray(ct.delta), jnp.asarray(ct.phi)))
+    return mu, ev
+
+
+def test_top_eigenpair_matches_the_dense_generalised_eigenproblem():
+    game = joint_game("robust")
+    k = np.asarray(game.problem.k0)
+    mu, ev = _maximum(game, k)
+    pt, m, v = ev(k)
+    p = game.problem
+    P0 = jnp.asarray(game.P0_array)
+    _, H = dense_hessian(p.scheme, p.weights, jnp.asarray(p.x0), P0, jnp.asarray(k), pt.delta,
+                         pt.phi, 0.0, True)
+    n_k, n_x = p.loop.n_k, p.loop.n_x
+    H = np.asarray(H)[n_k:, n_k:]
+    M = np.zeros_like(H)
+    M[:n_x, :n_x] = 2.0 * np.asarray(P0)
+    M[n_x:, n_x:] = 2.0 * p.horizon.tau * np.eye(H.shape[0] - n_x)
+    top = scipy.linalg.eigh(H, M, eigvals_only=True)[-1]
+    assert m == pytest.approx(top, rel=1e-9)
+    # From a poor start too (a warm start from other gains, the way the solver uses it).
+    m2, _, _ = top_eigenpair(game, pt.sweep, mu, (v[0][::-1], v[1][::-1]))
+    assert m2 == pytest.approx(top, rel=1e-9)
+
+
+def test_threshold_gradient_matches_central_differences():
+    """On the paper's robot (short horizon), where ∇²J_0 depends on the maximum, so that the
+    maximum's motion (the xᵀ∂_k∇_w J_0 term) matters; dropping that term fails this test."""
+    game = small_game("robust")
+    k = np.asarray(game.problem.k0)
+    # μ = 1.3 × the threshold at w = 0 (the certified threshold's own first trial is 2×): a
+    # concave maximum far enough from 0 for the curvature to move with it.
+    mu = 1.3 * concavity_threshold(game.problem, k, P0=game.P0)
+    _, d0, f0 = game.zero_point(k)
+    ev = _Evaluator(game, mu, NewtonOptions(tol=1e-8), (d0, f0))
+    pt, m, v = ev(k)
+    g = threshold_gradient(game, mu, pt, v)
+    g_V = np.asarray(pt.stage0.g_k)
+    fd_m, fd_V = [], []
+    for j in range(k.size):
+        h = 1e-5 * k[j]
+        vals = []
+        for s in (1.0, -1.0):
+            kk = k.copy()
+            kk[j] += s * h
+            ev.warm, ev.v = (pt.delta, pt.phi), v
+            q = ev(kk)
+            vals.append((q[1], float(q[0].checks["J"])))
+        fd_m.append((vals[0][0] - vals[1][0]) / (2 * h))
+        fd_V.append((vals[0][1] - vals[1][1]) / (2 * h))
+    np.testing.assert_allclose(g, fd_m, rtol=0, atol=1e-4 * np.abs(fd_m).max())
+    np.testing.assert_allclose(g_V, fd_V, rtol=0, atol=1e-5 * np.abs(fd_V).max())
+
+
+def test_kkt_with_an_active_pole_constraint():
+    """min_decay = 0.5 binds (the unconstrained optimum drives K_I toward 0, a slow pole): the
+    result is a KKT point with λ > 0 on min_decay, the decay on its bound, and no feasible gain
+    set within 2 % does better (a random search)."""
+    base = joint_game("robust")
+    pc = PoleConstraints(min_decay=0.5)
+    game = Game(base.problem.replace(constraints=pc), base.P0, base.preset)
+    loop = game.problem.loop
+    k0, margins = feasible_gains(loop, np.asarray(game.problem.k0), pc)
+    assert margins.ok
+    ct = certified_threshold(game, k0)
+    mu = 1.3 * ct.mu_c
+    r = constrained_saddle(game, mu, (k0, ct.delta, ct.phi))
+    assert r.status == "converged", r.reason
+    assert r.active == ("min_decay",) and r.multipliers["min_decay"] > 0.0
+    assert r.kkt["stationarity"] <= 1e-3 and r.kkt["wall"] > 0.0
+    assert pc.margins(loop, r.k).decay == pytest.approx(0.5, abs=1e-6)
+    assert pc.margins(loop, r.k).decay_margin >= -1e-9  # never violated
+    ev = _Evaluator(game, mu, NewtonOptions(tol=1e-8), (jnp.asarray(r.delta), jnp.asarray(r.phi)))
+    rng = np.random.default_rng(3)
+    for _ in range(12):
+        kk = r.k * np.exp(0.02 * rng.uniform(-1, 1, r.k.size))
+        if pc.margins(loop, kk).ok:
+            got = ev(kk)
+            if got is not None:
+                assert float(got[0].checks["J"]) >= r.J - 1e-7 * abs(r.J)
+
+
+def test_an_interior_saddle_point_has_no_active_constraint():
+    game = joint_game("robust")
+    k = np.asarray(game.problem.k0)
+    ct = certified_threshold(game, k)
+    r = constrained_saddle(game, 3.0 * ct.mu_c, (k, ct.delta, ct.phi))
+    assert r.status == "converged" and r.method == "newton", r.reason
+    assert "concavity wall" not in r.active and r.point_threshold < (1 - 1e-3) * r.mu
+
+
+def test_bad_input_is_refused():
+    game = joint_game("robust")
+    k = np.asarray(game.problem.k0)
+    for mu in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="mu must be"):
+            constrained_saddle(game, mu)
+    with pytest.raises(ValueError, match="margin must be"):
+        constrained_saddle(game, 2.0, margin=0.5)
+    with pytest.raises(ValueError, match="start gains"):
+        constrained_saddle(game, 2.0, (k[:2], None, None))
