@@ -25,7 +25,8 @@ Schema (tables and keys; ``*`` = required; every other key has the default shown
     [solver]      newton_tol (1e-4), bisection_tol (1e-3), max_newton_iterations (50),
                   max_bisection_steps (60), descent_iterations (20; 0 = no threshold descent),
                   certify_iterations (5; L-BFGS-B iterations of μ* = min over the gains of the
-                  certified threshold μ_c(k); 0 = not computed)
+                  certified threshold μ_c(k); 0 = not computed), curve_points (8; points of the
+                  robustness–performance curve, at least 2; 0 = no curve)
     [evaluation]  settings of ``minmaxpid evaluate`` (see :class:`EvaluationSettings`; every key
                   optional): scenarios (path relative to this file, or "default"), samples
                   (int ≥ 0), seed (int ≥ 0), rtol, resolution (s), gravity ("true" | "measured"),
@@ -79,7 +80,7 @@ _SCHEMA: dict[str, dict[str, Any]] = {
     "constraints": {"min_decay": 0.0, "min_damping": 0.0},
     "solver": {"newton_tol": 1e-4, "bisection_tol": 1e-3, "max_newton_iterations": 50,
                "max_bisection_steps": 60, "descent_iterations": 20,
-               "certify_iterations": 5},
+               "certify_iterations": 5, "curve_points": 8},
     # None = not set: `minmaxpid evaluate` then uses its own default (EvaluationSettings).
     "evaluation": {"scenarios": None, "samples": None, "seed": None, "rtol": None,
                    "resolution": None, "gravity": None, "batch_size": None, "gains": None},

@@ -91,6 +91,7 @@ class SolverOptions:
     max_bisection_steps: int = 60
     descent_iterations: int = 20
     certify_iterations: int = 5
+    curve_points: int = 8
 
     def __post_init__(self):
         for name in ("newton_tol", "bisection_tol"):
@@ -101,10 +102,12 @@ class SolverOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        for name in ("descent_iterations", "certify_iterations"):
+        for name in ("descent_iterations", "certify_iterations", "curve_points"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ValueError(f"{name} must be a non-negative integer, got {v!r}")
+        if self.curve_points == 1:
+            raise ValueError("curve_points must be 0 (no curve) or at least 2, got 1")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -143,8 +143,12 @@ def test_exit_code_and_status(tuned):
 
 
 def test_every_file_written(tuned):
-    assert sorted(p.name for p in tuned.out.iterdir()) == sorted(TUNE_FILES + ("validation",))
-    assert sorted(tuned.result["files"]) == sorted(TUNE_FILES)
+    # No μ* here (certify_iterations = 0 in the spy), so no curve and no curve.png
+    # (tests/test_curve.py writes one).
+    files = tuple(name for name in TUNE_FILES if name != "curve.png")
+    assert tuned.result["curve"] is None
+    assert sorted(p.name for p in tuned.out.iterdir()) == sorted(files + ("validation",))
+    assert sorted(tuned.result["files"]) == sorted(files)
     for name in ("positions.png", "errors.png", "torques.png", "faults.png"):
         data = (tuned.out / name).read_bytes()
         assert data.startswith(PNG_MAGIC) and len(data) > 20_000, name

@@ -17,8 +17,8 @@ from minmaxpid._jax import jnp
 from minmaxpid.constraints import PoleConstraints, feasible_gains
 from minmaxpid.synthesis import Game, concavity_threshold
 from minmaxpid.synthesis.certified import certified_threshold
-from minmaxpid.synthesis.constrained import (_Evaluator, constrained_saddle, threshold_gradient,
-                                              top_eigenpair)
+from minmaxpid.synthesis.constrained import _Evaluator, constrained_saddle, threshold_gradient
+from minmaxpid.synthesis.lanczos import top_eigenpair
 from minmaxpid.synthesis.game import dense_hessian
 from minmaxpid.synthesis.saddle import NewtonOptions
 
@@ -113,8 +113,10 @@ def test_an_interior_saddle_point_has_no_active_constraint():
     game = joint_game("robust")
     k = np.asarray(game.problem.k0)
     ct = certified_threshold(game, k)
-    r = constrained_saddle(game, 3.0 * ct.mu_c, (k, ct.delta, ct.phi))
+    r = constrained_saddle(game, 3.0 * ct.mu_c, (k, ct.delta, ct.phi),
+                           options=NewtonOptions(tol=1e-7))  # J ≈ 0.05 here: a tight tolerance
     assert r.status == "converged" and r.method == "newton", r.reason
+    assert r.kkt["stationarity"] <= 1e-3 and r.kkt["complementarity"] <= 1e-3
     assert "concavity wall" not in r.active and r.point_threshold < (1 - 1e-3) * r.mu
 
 

@@ -25,6 +25,10 @@ def test_readme_python_example_runs(capsys):
         [names[j] for j in sorted(result.saddle.checks["active_bounds"])]
     assert all(f"{b['gain']} at its {b['bound']} bound" in result.status_line
                for b in result.at_bounds)
+    # The robustness–performance curve: J* falls as μ rises, from just above μ*.
+    points = result.curve.points
+    assert len(points) >= 6 and points[0].mu == result.smallest.mu * 1.01
+    assert all(a.J > b.J for a, b in zip(points, points[1:]))
     judged = namespace["judged"]
     assert judged.monte_carlo.samples == 4 and set(judged.metrics["bias p1"]) == {"initial", "tuned"}
     # Judged with the game's weights (R = 1e-4·I), as the example says, and its comment holds:

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import ScalarFormatter
 
 from ..robots.base import PRISMATIC, REVOLUTE
 
@@ -278,3 +279,38 @@ def plot_faults(traj: "Trajectory", path: str | os.PathLike, *, s_p: int | None 
             heading = "position fault" if kind == "p" else "velocity fault"
             ax.set_title(f"{heading} {row + 1}", fontsize=9.5, loc="left")
     return _finish(fig, axes, path)
+
+
+def plot_curve(curve: Mapping, path: str | os.PathLike, *, title: str = "") -> Figure:
+    """The robustness–performance curve: the L2 gain γ = √μ against the worst case J*, one dot
+    per constrained saddle point (filled where the concavity wall binds), with the fault-free
+    optimum J_free as a line. ``curve`` is result.json's ``curve``."""
+    points = curve["points"]
+    if not points:
+        raise ValueError("the curve has no points")
+    fig, axes = _figure(1, title=title)
+    ax = axes[0, 0]
+    J = np.array([p["J"] for p in points])
+    gamma = np.array([p["gamma"] for p in points])
+    wall = np.array(["concavity wall" in p["active"] for p in points])
+    ax.plot(J, gamma, color="0.35", linewidth=1.0)
+    ax.plot(J[~wall], gamma[~wall], "o", mfc="white", **{k: v for k, v in _LINE.items()
+                                                          if k == "color"}, label="interior")
+    if wall.any():
+        ax.plot(J[wall], gamma[wall], "o", **{k: v for k, v in _LINE.items() if k == "color"},
+                label="on the concavity wall")
+    J_free = curve.get("J_free")
+    if J_free is not None and np.isfinite(J_free):
+        ax.axvline(J_free, color="0.3", linestyle="--", linewidth=0.9,
+                   label=f"fault-free optimum J = {J_free:.4g}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):  # plain numbers, not 4×10⁰
+        axis.set_major_formatter(ScalarFormatter())
+        axis.set_minor_formatter(ScalarFormatter())
+    ax.margins(x=0.05, y=0.05)
+    ax.set_xlabel("worst-case cost J* (game weights)", fontsize=9.5)
+    ax.set_ylabel("L2 gain γ = √μ from faults", fontsize=9.5)
+    ax.legend(fontsize=8.5, loc="upper right")
+    fig.savefig(os.fspath(path), dpi=DPI)
+    return fig

@@ -48,6 +48,13 @@ class ProgressPrinter:
             mu_c = event["mu_c"]
             self.say(f"  μ_c evaluation {event['evaluation']:3d}: "
                      + (f"μ_c = {mu_c:.8g}" if mu_c is not None else f"refused ({event['status']})"))
+        elif event.get("event") == "curve start":
+            self.say(f"robustness–performance curve: constrained saddle points from just above "
+                     f"μ* (at least {event['points']} points; the fault-free optimum first)")
+        elif event.get("event") == "curve":
+            active = ", ".join(event["active"]) or "none active"
+            self.say(f"  curve point at μ = {event['mu']:.6g}: J* = {event['J']:.8g} "
+                     f"({event['status']}; {active})")
         elif event.get("event") == "evaluation":
             self.say(f"simulated {event['done']}/{event['total']} systems "
                      f"(class {event['class']})")

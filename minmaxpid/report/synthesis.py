@@ -34,7 +34,7 @@ import numpy as np
 from ..discretize.simulate import simulate
 from ..metrics import SETTLING_BAND, cost_terms, high_frequency_share, settling_times
 from .outputs import json_ready, write_json, write_trajectory_csv, write_tree
-from .plots import plot_errors, plot_faults, plot_positions, plot_torques
+from .plots import plot_curve, plot_errors, plot_faults, plot_positions, plot_torques
 from .synthesis_md import tune_markdown
 
 if TYPE_CHECKING:
@@ -45,7 +45,8 @@ __all__ = ["TUNE_FILES", "check_verdicts", "response_metrics", "responses", "syn
            "write_tune"]
 
 TUNE_FILES = ("result.json", "report.md", "trajectory_initial.csv", "trajectory_nominal.csv",
-              "trajectory_worst.csv", "positions.png", "errors.png", "torques.png", "faults.png")
+              "trajectory_worst.csv", "positions.png", "errors.png", "torques.png", "faults.png",
+              "curve.png")
 CSV = {"initial": "trajectory_initial.csv", "tuned": "trajectory_nominal.csv",
        "worst": "trajectory_worst.csv"}
 LABELS = {"initial": "initial gains, φ = 0", "tuned": "tuned gains, φ = 0",
@@ -200,7 +201,8 @@ def _problem(synthesis: "Synthesis", config: str | None) -> dict[str, Any]:
                        "max_newton_iterations": s.max_newton_iterations,
                        "max_bisection_steps": s.max_bisection_steps,
                        "descent_iterations": s.descent_iterations,
-                       "certify_iterations": s.certify_iterations}}
+                       "certify_iterations": s.certify_iterations,
+                       "curve_points": s.curve_points}}
 
 
 def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Trajectory"], *,
@@ -276,15 +278,35 @@ def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Traject
                           "preset's weights (eq. 55 at phi = 0 for initial/tuned)",
         "settling_band": SETTLING_BAND,
         "problem": _problem(synthesis, config),
-        "files": [name for name in TUNE_FILES if _written(name, trajectories)],
+        "curve": _curve(synthesis, n),
+        "files": [name for name in TUNE_FILES
+                  if _written(name, trajectories, synthesis.curve is not None)],
         "minmaxpid_version": version,
         "timing": timing,
     }
 
 
-def _written(name: str, trajectories: Mapping[str, Any]) -> bool:
+def _written(name: str, trajectories: Mapping[str, Any], curve: bool) -> bool:
+    if name == "curve.png":
+        return curve
     needs = {CSV["tuned"]: "tuned", CSV["worst"]: "worst", "faults.png": "worst"}
     return needs.get(name) is None or needs[name] in trajectories
+
+
+def _curve(synthesis: "Synthesis", n: int) -> dict[str, Any] | None:
+    """The robustness–performance curve (issue 13, item 3), or None with why in initial.curve."""
+    c = synthesis.curve
+    if c is None:
+        return None
+    out = c.to_json()
+    for point in out["points"]:
+        point["gains"] = _gains(point["gains"], n)
+    out["fault_free"] = synthesis.initial.get("curve", {}).get("fault_free")
+    out["note"] = ("constrained saddle points: at each mu the best gains whose fault player's "
+                   "problem stays concave at its maximum (KKT; active lists the constraints that "
+                   "bind, the concavity wall among them); J is the worst case at mu, J_nominal "
+                   "the cost of those gains with no fault; each point is local")
+    return out
 
 
 def build_tune(tmp: Path, synthesis: "Synthesis", trajectories: Mapping[str, "Trajectory"],
@@ -312,6 +334,9 @@ def build_tune(tmp: Path, synthesis: "Synthesis", trajectories: Mapping[str, "Tr
         plot_faults(trajectories["worst"], tmp / "faults.png", s_p=p.faults.s_p,
                     joint_types=joint_types,
                     title=f"Worst-case sensor faults φ* at μ = {synthesis.mu:.6g} — {name}")
+    if record.get("curve"):
+        plot_curve(record["curve"], tmp / "curve.png",
+                   title=f"Robustness against performance — {name}, {preset}")
     (tmp / "report.md").write_text(tune_markdown(json_ready(record)), encoding="utf-8")
 
 

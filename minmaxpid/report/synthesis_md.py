@@ -124,6 +124,7 @@ def _result(r: Mapping[str, Any]) -> list[str]:
         ["J* (game value at the saddle point)", fmt(r["J"])],
         ["final saddle solve", f"{fmt(r['saddle_status'])}: {fmt(r['saddle_reason'])}"]]), ""]
     lines += _mu_star(r.get("mu_star"))
+    lines += _curve(r.get("curve"))
     lines += _constraints(r.get("constraints"))
     if r["gains"] is None:
         return lines + ["No saddle point was found, so there are no tuned gains.", ""]
@@ -234,6 +235,27 @@ def _mu_star(m: Mapping[str, Any] | None) -> list[str]:
                   + ("" if s0 is None else f", stage-0 block V_xx(0) − 2μP0 ≤ {fmt(s0, '.4g')} < 0")
                   + " (every pivot in result.json, `mu_star.certificate.pivots`).", ""]
     return lines
+
+
+def _curve(c: Mapping[str, Any] | None) -> list[str]:
+    """The robustness–performance curve as a table (issue 13, item 3)."""
+    if not c or not c.get("points"):
+        return []
+    rows = []
+    for p in c["points"]:
+        g = p["gains"]
+        gains = "; ".join(fmt_vec(g[key], ".4g") for key in ("K_P", "K_D", "K_I"))
+        pole = p["slowest_pole"]
+        rows.append([fmt(p["mu"], ".5g"), fmt(p["gamma"], ".5g"), fmt(p["J"], ".5g"),
+                     fmt(p["J_nominal"], ".5g"), gains, fmt(pole["re"], ".3g"),
+                     ", ".join(p["active"]) or "none", p["status"]])
+    head = ["μ", "γ", "J*", "J(φ = 0)", "K_P; K_D; K_I", "slowest pole (1/s)", "active",
+            "status"]
+    return ([f"**Robustness against performance** (`curve.png`; result.json `curve`): at each μ "
+             f"the best gains whose fault player's problem stays concave at its maximum (a "
+             f"constrained saddle point; KKT multipliers in result.json). Fault-free optimum "
+             f"J = {fmt(c['J_free'], '.5g')}; {c['reason']}. Each point is local.", ""]
+            + [md_table(head, rows), ""])
 
 
 def _constraints(c: Mapping[str, Any] | None) -> list[str]:

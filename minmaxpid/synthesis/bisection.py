@@ -43,6 +43,8 @@ from .game import Game
 from .initialise import descend_threshold
 from .proposition1 import check_proposition1
 from .saddle import NewtonOptions, Saddle, solve_saddle
+from .curve import Curve, robustness_curve
+from .nominal import tune_nominal
 from .smallest_mu import SmallestMu, certificate, smallest_mu
 from .threshold import threshold_at
 
@@ -81,6 +83,8 @@ class Synthesis:
             bound, Proposition 1).  seconds: wall time.
         smallest: μ* = min_k μ_c(k), the smallest certifiable μ (:mod:`.smallest_mu`), or None
             when not computed.  certificate: its proof at (1 + ε)μ* (:func:`.certificate`).
+        curve: the robustness–performance curve from μ* (:mod:`.curve`), or None (not
+            computed, or it failed: ``initial["curve"]`` says why).
     """
 
     status: str
@@ -96,6 +100,7 @@ class Synthesis:
     seconds: float
     smallest: SmallestMu | None = None
     certificate: dict | None = None
+    curve: Curve | None = None
 
     @property
     def gains(self) -> np.ndarray | None:
@@ -133,10 +138,14 @@ class SynthesisOptions:
     descend: bool = True
     descent_iterations: int = 20
     certify_iterations: int = 5  # L-BFGS-B iterations of μ* = min_k μ_c(k); 0 = not computed
+    curve_points: int = 8        # the robustness–performance curve (needs μ*); 0 = no curve
 
     def __post_init__(self):
         if not (0 < self.bisection_tol < 1):
             raise ValueError(f"bisection_tol must be in (0, 1), got {self.bisection_tol!r}")
+        c = self.curve_points
+        if isinstance(c, bool) or not isinstance(c, int) or c < 0 or c == 1:
+            raise ValueError(f"curve_points must be 0 or an integer ≥ 2, got {c!r}")
 
     @classmethod
     def from_problem(cls, problem) -> "SynthesisOptions":
@@ -144,7 +153,7 @@ class SynthesisOptions:
         return cls(NewtonOptions(tol=s.newton_tol, max_iterations=s.max_newton_iterations),
                    s.bisection_tol, s.max_bisection_steps, descend=s.descent_iterations > 0,
                    descent_iterations=max(1, s.descent_iterations),
-                   certify_iterations=s.certify_iterations)
+                   certify_iterations=s.certify_iterations, curve_points=s.curve_points)
 
 
 def _threshold(game: Game, point, mu_ref: float) -> float:
@@ -166,6 +175,23 @@ def _initial_info(game: Game) -> dict:
     prop1 = check_proposition1(p)
     return {"gains": k0.tolist(), "feedthrough_bound": feedthrough,
             "proposition1_mu_lower": prop1.mu_lo, "proposition1": prop1}
+
+
+def _curve(game: Game, smallest: SmallestMu, options: SynthesisOptions, progress, info: dict):
+    """The robustness–performance curve from μ*'s gains and maximum; never fatal (like μ*)."""
+    th = smallest.threshold
+    try:
+        if progress is not None:
+            progress({"event": "curve start", "points": options.curve_points})
+        free = tune_nominal(game, options.newton, start=smallest.k)
+        info["curve"] = {"fault_free": {"status": free.status, "J": free.J,
+                                        "gains": free.k.tolist()}}
+        return robustness_curve(game, (th.k, th.delta, th.phi), smallest.mu, J_free=free.J,
+                                points=options.curve_points, options=options.newton,
+                                progress=progress)
+    except Exception as exc:  # noqa: BLE001 — the curve is reported beside the bisection
+        info["curve"] = {"error": f"{type(exc).__name__}: {exc}"}
+        return None
 
 
 def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None = None,
@@ -228,6 +254,9 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         except Exception as exc:  # noqa: BLE001 — μ* is reported beside the bisection, never fatal
             smallest = SmallestMu("failed", f"{type(exc).__name__}: {exc}", math.inf,
                                   np.asarray(k_start), None, math.inf, 0, ())
+    curve = None
+    if options.curve_points > 0 and smallest is not None and smallest.threshold is not None:
+        curve = _curve(game, smallest, options, progress, info)
     start = game.zero_point(k_start)
     trials: list[Trial] = []
     lo, hi = 0.0, math.inf
@@ -263,7 +292,8 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
     if best is None:
         return Synthesis("no feasible mu", f"no μ up to {mu:.4g} reached a saddle point; last: "
                          f"{trials[-1].status}: {trials[-1].reason}", game.preset, game, None, None,
-                         lo, None, tuple(trials), info, time.perf_counter() - t0, smallest, proof)
+                         lo, None, tuple(trials), info, time.perf_counter() - t0, smallest, proof,
+                         curve)
 
     # Starts known to be good: the threshold-descent point and every feasible saddle point,
     # each with its own concavity threshold μ_c (the smallest μ it can start from).
@@ -300,4 +330,4 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
     else:
         status, reason = best.status, best.reason
     return Synthesis(status, reason, game.preset, game, hi, math.sqrt(hi), lo, best, tuple(trials),
-                     info, time.perf_counter() - t0, smallest, proof)
+                     info, time.perf_counter() - t0, smallest, proof, curve)

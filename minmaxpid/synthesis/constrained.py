@@ -41,14 +41,15 @@ import scipy.optimize
 
 from .._jax import jax, jnp
 from . import riccati
-from .certified import _mixed_derivative, _start_vector
+from .certified import _mixed_derivative
 from .game import Game, game_objective
+from .lanczos import top_eigenpair
 from .linesearch import StepRejected
 from .saddle import NewtonOptions, _Game, solve_saddle
 
 ACTIVE = 1e-4   # how far SLSQP may leave a constraint violated (relative)
 NEAR = 1e-2     # constraints this close to their bound are candidates for the KKT check
-KKT_TOL = 1e-3  # stationarity residual, relative to ‖∇V‖∞ in log k
+KKT_TOL = 1e-3  # stationarity and complementarity residuals, relative to |V| (log k)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -121,72 +122,6 @@ def threshold_gradient(game: Game, mu: float, pt, v):
     return np.asarray(s_k) + np.asarray(_mixed_derivative(*args, x_d, x_f))
 
 
-def top_eigenpair(game: Game, sw, mu: float, start=None, *, tol: float = 1e-10,
-                  max_steps: int = 40):
-    """m = λ_max(∇²J_0, M) at a concave maximum of μ and its eigenvector, by Lanczos.
-
-    Lanczos in the M-inner product on A = (μM − ∇²J_0)⁻¹M (self-adjoint and positive definite there;
-    one O(N) solve per step, full reorthogonalisation), whose top eigenvalue is 1/(μ − λ_max).
-    Inverse iteration (:func:`.certified._point_threshold`) converges like the gap ratio
-    (μ − λ_1)/(μ − λ_2), which is close to 1 away from the wall: its m and direction are then
-    too rough for a gradient; Lanczos converges with the square root of it. The Ritz value is a
-    lower bound of the top eigenvalue, so m is a lower bound too.
-
-    Returns (m, (v_δ, v_φ) with vᵀMv = 1, steps).
-    """
-    p = game.problem
-    n_x, tau, N, n_phi = p.loop.n_x, p.horizon.tau, p.horizon.N, p.loop.n_phi
-    P0 = np.asarray(game.P0_array)
-    P0j = jnp.asarray(P0)
-
-    def split(x):
-        return x[:n_x], x[n_x:].reshape(N, n_phi)
-
-    def m_apply(x):  # M x
-        d, f = split(x)
-        return np.concatenate([2.0 * (P0 @ d) if game.with_delta else np.zeros(n_x),
-                               2.0 * tau * f.ravel()])
-
-    def a_apply(x):  # (μM − ∇²J_0)⁻¹ M x
-        b = m_apply(x)
-        d, f = riccati.solve_block(n_x, game.with_delta, sw, P0j, tau, mu, mu,
-                                   jnp.asarray(b[:n_x]), jnp.asarray(b[n_x:].reshape(N, n_phi)))
-        return np.concatenate([np.asarray(d) if game.with_delta else np.zeros(n_x),
-                               np.asarray(f).ravel()])
-
-    if start is None:
-        start = _start_vector(game)
-    q = np.concatenate([np.asarray(start[0]), np.asarray(start[1]).ravel()])
-    if not game.with_delta:
-        q[:n_x] = 0.0
-    basis, alphas, betas = [], [], []
-    q = q / math.sqrt(q @ m_apply(q))
-    theta = y = None
-    for j in range(max_steps):
-        basis.append(q)
-        z = a_apply(q)
-        a = float(z @ m_apply(q))
-        alphas.append(a)
-        Q = np.stack(basis, axis=1)
-        MQ = np.stack([m_apply(b_vec) for b_vec in basis], axis=1)
-        for _ in range(2):  # full reorthogonalisation in the M-inner product, twice
-            z = z - Q @ (MQ.T @ z)
-        beta = math.sqrt(max(float(z @ m_apply(z)), 0.0))
-        T = np.diag(alphas) + np.diag(betas, 1) + np.diag(betas, -1)
-        vals, vecs = np.linalg.eigh(T)
-        theta, y = vals[-1], vecs[:, -1]
-        if not theta > 0.0:
-            raise ValueError(f"the Hessian at μ = {mu:.6g} is not negative definite")
-        if beta * abs(y[-1]) <= tol * theta or beta == 0.0:
-            break
-        betas.append(beta)
-        q = z / beta
-    v = np.stack(basis, axis=1) @ y
-    v = v / math.sqrt(v @ m_apply(v))
-    d, f = split(v)
-    return mu - 1.0 / theta, (jnp.asarray(d), jnp.asarray(f)), j + 1
-
-
 class _Evaluator:
     """V, m and their gradients at gains k, each maximum warm-starting the next."""
 
@@ -218,22 +153,51 @@ class _Evaluator:
         return pt, m, v
 
 
-def _kkt(grad_f, candidates) -> tuple[dict, float, float]:
+def _kkt(grad_f, candidates, V: float) -> tuple[dict, float, float]:
     """KKT multipliers of the nearly active constraints, independently of SLSQP.
 
-    candidates: (name, value c ≥ 0, gradient ∇c) in log k. Non-negative least squares on
-    ∇f = Σ λ_i ∇c_i (scipy.optimize.nnls). Returns ({name: λ} for λ > 0, the stationarity
-    residual ‖∇f − Σλ∇c‖∞ / ‖∇f‖∞, complementarity max λ_i c_i / ‖∇f‖∞).
+    grad_f: ∇V in log k.  candidates: (name, value c ≥ 0, gradient ∇c in log k).  V: the value.
+    Non-negative least squares on ∇V = Σ λ_i ∇c_i (scipy.optimize.nnls). Returns ({name: λ} for
+    λ > 0, the stationarity residual ‖∇V − Σλ∇c‖∞ / |V| (the relative change of V that a 1 %
+    change of any gain along the constraints can still buy, ×100), the complementarity
+    max λ_i c_i / |V|).
     """
-    scale = max(float(np.max(np.abs(grad_f))), 1e-300)
+    scale = max(abs(V), 1e-300)
     if not candidates:
-        return {}, 1.0 if np.any(grad_f) else 0.0, 0.0
-    A = np.stack([g for _, _, g in candidates], axis=1) / scale
-    lam, _ = scipy.optimize.nnls(A, grad_f / scale)
-    resid = float(np.max(np.abs(grad_f / scale - A @ lam)))
-    comp = max(float(l * c) for l, (_, c, _) in zip(lam, candidates))
-    return ({name: float(l * scale) for l, (name, _, _) in zip(lam, candidates) if l > 0.0},
-            resid, comp)
+        return {}, float(np.max(np.abs(grad_f))) / scale, 0.0
+    A = np.stack([g for _, _, g in candidates], axis=1)
+    lam, _ = scipy.optimize.nnls(A, grad_f)
+    resid = float(np.max(np.abs(grad_f - A @ lam))) / scale
+    comp = max(float(l * c) for l, (_, c, _) in zip(lam, candidates)) / scale
+    return ({name: float(l) for l, (name, _, _) in zip(lam, candidates) if l > 0.0}, resid, comp)
+
+
+def _report(game: Game, mu: float, got, k, bounds, pole_cons, wall_at: float, names):
+    """(multipliers, kkt dict, ok) at a concave maximum got = (pt, m, v) of gains k."""
+    pt, m, v = got
+    theta, (lo, hi) = np.log(k), bounds
+    V = float(pt.checks["J"])
+    grad_f = np.asarray(pt.stage0.g_k) * k
+    c_wall = wall_at - m / mu
+    candidates = []  # nearly active constraints: (name, c ≥ 0, ∇c in log k)
+    if c_wall <= NEAR:
+        candidates.append(("concavity wall", c_wall, -threshold_gradient(game, mu, pt, v) * k / mu))
+    eye = np.eye(theta.size)
+    for name, fun in pole_cons:
+        val = fun(theta)
+        if val <= NEAR:
+            h = 1e-6
+            candidates.append((name, val, np.array([(fun(theta + h * e) - fun(theta - h * e))
+                                                    / (2 * h) for e in eye])))
+    for j in range(theta.size):
+        if theta[j] - lo[j] <= NEAR:
+            candidates.append((f"{names[j]} lower bound", theta[j] - lo[j], eye[j]))
+        if hi[j] - theta[j] <= NEAR:
+            candidates.append((f"{names[j]} upper bound", hi[j] - theta[j], -eye[j]))
+    lam, stationarity, comp = _kkt(grad_f, candidates, V)
+    kkt = {"stationarity": stationarity, "complementarity": comp, "wall": float(c_wall)}
+    ok = stationarity <= KKT_TOL and comp <= KKT_TOL and c_wall >= -ACTIVE
+    return lam, kkt, ok
 
 
 def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-3,
@@ -273,21 +237,28 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
                                  tuple(active), multipliers or {}, kkt or {}, method, ev.count,
                                  time.perf_counter() - t0)
 
+    pc = p.constraints  # pole goals as SLSQP constraints: relative margins, ≥ 0 inside
+    pole_cons = []
+    for name, field, unit in (("min_decay", "decay_margin", max(pc.min_decay, 1.0)),
+                              ("min_damping", "damping_margin", 1.0)):
+        if getattr(pc, name) > 0.0:
+            pole_cons.append((name, lambda t, f=field, u=unit:
+                              getattr(pc.margins(p.loop, np.exp(t)), f) / u))
+
     # The interior candidate: the unconstrained Newton saddle point from the start.
     newton = solve_saddle(game, mu, (k_init, d_init, f_init), options)
     if newton.status == "converged":
         ev.warm = (jnp.asarray(newton.delta), jnp.asarray(newton.phi))
         got = ev(newton.k)
         if got is not None and got[1] <= wall_at * mu:
-            pt, m, _ = got
-            active = [f"{names[j]} {'lower' if newton.k[j] <= np.exp(lo[j]) * (1 + 1e-9) else 'upper'} bound"
-                      for j in newton.checks.get("active_bounds", [])]
-            return done("converged", f"an interior saddle point (‖∇J‖∞ = "
-                        f"{newton.checks['grad_inf']:.3g}); the concavity wall is inactive "
-                        f"(m = {m:.6g} < (1 − η)μ)", newton.k, pt, m, active,
-                        {a: 0.0 for a in active},
-                        {"stationarity": 0.0, "complementarity": 0.0,
-                         "wall": 1.0 - m / mu}, "newton")
+            lam, kkt, ok = _report(game, mu, got, np.asarray(newton.k), (lo, hi), pole_cons,
+                                   wall_at, names)
+            if ok:
+                return done("converged", f"an interior saddle point (‖∇J‖∞ = "
+                            f"{newton.checks['grad_inf']:.3g}); the concavity wall is inactive "
+                            f"(m = {got[1]:.6g} < (1 − η)μ); active: "
+                            f"{', '.join(lam) or 'none'}", newton.k, got[0], got[1], tuple(lam),
+                            lam, kkt, "newton")
     # SLSQP starts from the better feasible one of the start and the Newton solve's last point
     # (which stops where the wall blocked its line search).
     ev.warm, ev.v = (jnp.asarray(d_init), jnp.asarray(f_init)), None
@@ -345,53 +316,20 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
         return np.zeros_like(theta) if r is None else r[3]
 
     cons = [{"type": "ineq", "fun": wall, "jac": wall_jac}]
-    pc = p.constraints
-    pole_names = []
-    if pc.active:
-        scale = max(pc.min_decay, 1.0)
-        for name, field in (("min_decay", "decay_margin"), ("min_damping", "damping_margin")):
-            if getattr(pc, name) > 0.0:
-                pole_names.append(name)
-                cons.append({"type": "ineq", "fun": lambda t, f=field, s=(scale if name == "min_decay" else 1.0):
-                             getattr(pc.margins(p.loop, np.exp(t)), f) / s})
+    cons += [{"type": "ineq", "fun": fun} for _, fun in pole_cons]
     theta0 = np.clip(np.log(k_init), lo, hi)
     res = scipy.optimize.minimize(fun, theta0, jac=jac, method="SLSQP",
                                   bounds=list(zip(lo, hi)), constraints=cons,
                                   options={"maxiter": max_iterations, "ftol": 1e-10})
-    k_best, (pt, m, v) = best
-    theta = np.log(k_best)
-    r = evaluate(theta)
-    grad_f = r[1] * V_ref  # dV/dlog k
-    c_wall = r[2]
-    # Nearly active constraints, each as (name, c ≥ 0, ∇c in log k), scaled like the wall.
-    candidates = []
-    if c_wall <= NEAR:
-        candidates.append(("concavity wall", c_wall, r[3] * V_ref))
-    for name, c in zip(pole_names, cons[1:]):
-        val = c["fun"](theta)
-        if val <= NEAR:
-            h = 1e-6
-            g = np.array([(c["fun"](theta + h * e) - c["fun"](theta - h * e)) / (2 * h)
-                          for e in np.eye(theta.size)])
-            candidates.append((name, val, g * V_ref))
-    for j in range(theta.size):
-        e = np.eye(theta.size)[j]
-        if theta[j] - lo[j] <= NEAR:
-            candidates.append((f"{names[j]} lower bound", theta[j] - lo[j], e * abs(grad_f).max()))
-        if hi[j] - theta[j] <= NEAR:
-            candidates.append((f"{names[j]} upper bound", hi[j] - theta[j], -e * abs(grad_f).max()))
-    lam, stationarity, comp = _kkt(grad_f, candidates)
-    # Bound multipliers were solved for with ∇c scaled by ‖∇V‖∞: back to J per unit log k.
-    lam = {n: (l * abs(grad_f).max() / abs(grad_f).max()) for n, l in lam.items()}
-    kkt = {"stationarity": stationarity, "complementarity": comp, "wall": float(c_wall),
-           "slsqp": str(res.message), "slsqp_iterations": int(res.nit)}
-    ok = stationarity <= KKT_TOL and comp <= KKT_TOL and c_wall >= -ACTIVE
-    active = tuple(lam)
-    why = (f"a KKT point: ‖∇V − Σλ∇c‖∞ = {stationarity:.2g} of ‖∇V‖∞, active: "
-           f"{', '.join(active) or 'none'}") if ok else (
-        f"the KKT check failed (stationarity {stationarity:.2g}, complementarity {comp:.2g}, "
-        f"wall {c_wall:.2g}); SLSQP: {res.message}")
-    return done("converged" if ok else "not converged", why, k_best, pt, m, active, lam, kkt)
+    k_best, got = best
+    lam, kkt, ok = _report(game, mu, got, k_best, (lo, hi), pole_cons, wall_at, names)
+    kkt.update(slsqp=str(res.message), slsqp_iterations=int(res.nit))
+    why = (f"a KKT point: ‖∇V − Σλ∇c‖∞ = {kkt['stationarity']:.2g}·|V| in log k, active: "
+           f"{', '.join(lam) or 'none'}") if ok else (
+        f"the KKT check failed (stationarity {kkt['stationarity']:.2g}·|V|, complementarity "
+        f"{kkt['complementarity']:.2g}, wall {kkt['wall']:.2g}); SLSQP: {res.message}")
+    return done("converged" if ok else "not converged", why, k_best, got[0], got[1], tuple(lam),
+                lam, kkt)
 
 
 __all__ = ["ConstrainedSaddle", "constrained_saddle", "threshold_gradient"]

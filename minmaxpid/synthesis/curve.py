@@ -1,0 +1,148 @@
+"""The robustness–performance curve: constrained saddle points from just above μ* to the fault-free end.
+
+    robustness_curve(game, start, mu_star, *, J_free, points=8, options=NewtonOptions()) -> Curve
+
+A control engineer chooses between robustness (a small L2 gain γ = √μ from faults to the
+weighted error) and performance (a small worst-case cost J*). Every μ ≥ μ* has its own best
+gains: the constrained saddle point of :mod:`.constrained` (on the concavity wall near μ*, where
+only gains close to μ*'s keep the maximiser's problem concave; in the interior further up). The
+curve lists them, from (1 + ε)μ* up to where J* is within 1 % of the fault-free optimum J_free
+= min_k J(k, φ = 0, δ = 0) (:func:`.nominal.tune_nominal`); J* falls as μ rises.
+
+The μ grid: factors 1.01, 1.1, 1.3, 1.7, 2.5, 4, 7, 12, … of μ* (ratios growing towards ×2),
+each point warm-started from the last one; it stops at the first point within 1 % of J_free once
+``points`` points are there, or after ``max_points``.
+
+Which point the synthesis reports as *the* tuned gains is a rule of :func:`.bisection.synthesize`
+(docs/decisions.md, "The robustness–performance curve"): a μ the user names, else the point with
+the best guaranteed bound J* + μE for a fault energy budget E the user names, else the
+bisection's interior saddle point.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable
+
+import numpy as np
+
+from ..constraints import PoleConstraints
+from .constrained import ConstrainedSaddle, constrained_saddle
+from .._jax import jnp
+from .game import Game, game_objective
+from .saddle import NewtonOptions
+
+FACTORS = (1.01, 1.1, 1.3, 1.7, 2.5, 4.0, 7.0, 12.0, 20.0, 35.0, 60.0, 100.0, 200.0, 400.0,
+           800.0, 1600.0, 3200.0)
+WITHIN = 0.01  # the curve's end: J* ≤ (1 + WITHIN)·J_free
+
+
+@dataclasses.dataclass(frozen=True)
+class CurvePoint:
+    """One point of the curve.
+
+    Attributes:
+        mu, gamma (= √μ): the L2-gain weight and gain.  J: J* (the worst case at μ).
+        J_nominal: J at these gains with no fault (φ = 0, δ = 0).  k [n_k]: the gains.
+        slowest_pole: (re, im) of the slowest pole of the loop at the set-point (1/s).
+        status: the constrained saddle's status.  active: its active constraints.
+        multipliers: their KKT multipliers.  stationarity: the KKT residual.
+    """
+
+    mu: float
+    gamma: float
+    J: float
+    J_nominal: float
+    k: np.ndarray
+    slowest_pole: tuple[float, float]
+    status: str
+    active: tuple
+    multipliers: dict
+    stationarity: float
+    saddle: ConstrainedSaddle = dataclasses.field(repr=False, compare=False)
+
+    def to_json(self) -> dict:
+        return {"mu": self.mu, "gamma": self.gamma, "J": self.J, "J_nominal": self.J_nominal,
+                "gains": self.k.tolist(), "slowest_pole": {"re": self.slowest_pole[0],
+                                                           "im": self.slowest_pole[1]},
+                "status": self.status, "active": list(self.active),
+                "multipliers": self.multipliers, "stationarity": self.stationarity}
+
+
+@dataclasses.dataclass(frozen=True)
+class Curve:
+    """Outcome of :func:`robustness_curve`: the points (μ rising), J_free, and why it stopped."""
+
+    points: tuple[CurvePoint, ...]
+    J_free: float
+    mu_star: float
+    reason: str
+
+    def to_json(self) -> dict:
+        return {"mu_star": self.mu_star, "J_free": self.J_free, "reason": self.reason,
+                "points": [p.to_json() for p in self.points]}
+
+    def at(self, mu: float) -> CurvePoint | None:
+        return next((p for p in self.points if p.mu == mu), None)
+
+
+def curve_point(game: Game, mu: float, start, options: NewtonOptions) -> CurvePoint:
+    """The constrained saddle point at μ as a :class:`CurvePoint`."""
+    r = constrained_saddle(game, mu, start, options=options)
+    p = game.problem
+    k = np.asarray(r.k)
+    lam = PoleConstraints().margins(p.loop, k).poles[0]
+    _, d0, f0 = game.zero_point(k)
+    J_nominal = float(game_objective(p.scheme, p.weights, jnp.asarray(p.x0),
+                                     jnp.asarray(game.P0_array), jnp.asarray(k), d0, f0, 0.0))
+    return CurvePoint(float(mu), math.sqrt(mu), float(r.J), J_nominal, k,
+                      (float(lam.real), float(abs(lam.imag))), r.status, r.active,
+                      r.multipliers, float(r.kkt.get("stationarity", math.nan)), r)
+
+
+def robustness_curve(game: Game, start, mu_star: float, *, J_free: float, points: int = 8,
+                     max_points: int = len(FACTORS), options: NewtonOptions = NewtonOptions(),
+                     extra: tuple[float, ...] = (),
+                     progress: Callable[[dict], None] | None = None) -> Curve:
+    """Constrained saddle points at μ = f·μ* for the factors f of :data:`FACTORS`.
+
+    Args:
+        game: the game.  start: (k, δ, φ) concave at (1 + ε)μ* (μ*'s gains and maximum).
+        mu_star: μ* (finite, > 0).  J_free: the fault-free optimum J (> 0).
+        points: at least this many points (≥ 2).  max_points: at most this many.
+        options: the Newton solves' options.  extra: further μ values (> μ*) to include,
+            e.g. one the user names.  progress: called with a dict per point.
+    Returns:
+        :class:`Curve`.
+    """
+    if not (math.isfinite(mu_star) and mu_star > 0):
+        raise ValueError(f"mu_star must be a finite positive number, got {mu_star!r}")
+    if not (math.isfinite(J_free) and J_free > 0):
+        raise ValueError(f"J_free must be a finite positive number, got {J_free!r}")
+    if isinstance(points, bool) or not isinstance(points, int) or not 2 <= points <= max_points:
+        raise ValueError(f"points must be an integer in [2, {max_points}], got {points!r}")
+    for mu in extra:
+        if not (math.isfinite(mu) and mu > mu_star):
+            raise ValueError(f"every extra μ must be finite and above μ* = {mu_star:.6g}, got {mu!r}")
+    grid = sorted({f * mu_star for f in FACTORS[:max_points]} | set(extra))
+    out: list[CurvePoint] = []
+    warm = start
+    reason = f"{max_points} points without J* within {WITHIN:.0%} of the fault-free optimum"
+    for mu in grid:
+        pt = curve_point(game, mu, warm, options)
+        out.append(pt)
+        if progress is not None:
+            progress({"event": "curve", "mu": mu, "J": pt.J, "status": pt.status,
+                      "active": list(pt.active)})
+        if pt.status in ("converged", "not converged"):
+            warm = (pt.saddle.k, pt.saddle.delta, pt.saddle.phi)
+        done = pt.status == "converged" and pt.J <= (1.0 + WITHIN) * J_free
+        if done and len(out) >= points and all(mu <= p.mu for mu in extra for p in out[-1:]):
+            reason = (f"J* = {pt.J:.6g} at μ = {mu:.6g} is within {WITHIN:.0%} of the fault-free "
+                      f"optimum {J_free:.6g}")
+            break
+    return Curve(tuple(out), float(J_free), float(mu_star), reason)
+
+
+__all__ = ["Curve", "CurvePoint", "curve_point", "robustness_curve"]
