@@ -71,11 +71,18 @@ def tuned(tmp_path_factory):
                                       float(game.problem.objective(k)), {}, (), 0.0)
 
     out = base / "out"
+    # The validation on the packaged scenario file's first three scenarios (nominal and two
+    # biases) and its [monte_carlo] table: the wiring is what is tested here, and each scenario
+    # costs four simulations (tests/test_scenarios.py covers the whole file).
+    packaged = (ROOT / "minmaxpid" / "data" / "scenarios.toml").read_text()
+    heads = [i for i in range(len(packaged)) if packaged.startswith("[[scenario]]", i)]
+    scenarios = base / "scenarios.toml"
+    scenarios.write_text(packaged[:heads[3]] + packaged[packaged.index("[monte_carlo]"):])
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(synthesis_module, "synthesize", spy)
         mp.setattr(nominal_module, "tune_nominal", nominal)
         rc, stdout, stderr = run_main(["tune", config, "--out", out, "--preset", "robust",
-                                       *SHORT, "--samples", "3"])
+                                       *SHORT, "--samples", "3", "--scenarios", scenarios])
     result = json.loads((out / "result.json").read_text())
     return SimpleNamespace(out=out, rc=rc, stdout=stdout, stderr=stderr, config=config,
                            synthesis=captured["result"], result=result, base=base)
