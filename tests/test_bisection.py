@@ -17,7 +17,9 @@ from helpers import joint_game as small_game
 from minmaxpid.synthesis import SynthesisOptions, concavity_threshold, synthesize
 from minmaxpid.synthesis.bisection import FEASIBLE
 
-OPTIONS = SynthesisOptions(descent_iterations=10, certify_iterations=3)
+# No robustness–performance curve here: tests/test_curve.py runs one (and checks its report
+# for claimed lower ends too); on this robot it would cost minutes of the suite.
+OPTIONS = SynthesisOptions(descent_iterations=10, certify_iterations=3, curve_points=0)
 
 
 @pytest.fixture(scope="module")

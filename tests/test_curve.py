@@ -59,6 +59,11 @@ def test_the_curve_is_written(synthesis, tmp_path):
     text = (tmp_path / "report.md").read_text()
     assert "**Robustness against performance**" in text
     assert text.count("| converged |") >= len(saved["points"])
+    for line in text.splitlines():  # honest brackets (issue 13, item 2), the curve's rows too
+        claim = line.replace("at its lower bound", "")  # a gain held at its floor is no μ claim
+        if "lower bound" in claim or "lower end" in claim:
+            assert any(w in claim for w in ("not a lower bound", "no lower end", "not a proven",
+                                            "local")), line
 
 
 def test_bad_input_is_refused():

@@ -48,6 +48,11 @@ class ProgressPrinter:
             mu_c = event["mu_c"]
             self.say(f"  μ_c evaluation {event['evaluation']:3d}: "
                      + (f"μ_c = {mu_c:.8g}" if mu_c is not None else f"refused ({event['status']})"))
+        elif event.get("event") == "smallest mu found":
+            mu = event["mu"]
+            self.say(f"μ* = {mu:.8g} (γ* = {math.sqrt(mu):.6g}; {event['status']}, "
+                     f"{event['evaluations']} μ_c evaluations)" if math.isfinite(mu)
+                     else f"μ* not found ({event['status']})")
         elif event.get("event") == "curve start":
             self.say(f"robustness–performance curve: constrained saddle points from just above "
                      f"μ* (at least {event['points']} points; the fault-free optimum first)")

@@ -88,9 +88,10 @@ def _solved(r: Mapping[str, Any]) -> list[str]:
     players = "the faults φ and the initial offset δ" if p["with_delta"] else "the faults φ"
     return [
         "## What was solved", "",
-        f"min over the gains k, max over {players} of {game}; μ* is the smallest μ for which "
-        "the maximiser's problem is strictly concave at the saddle point (minmaxpid's "
-        "docs/formulation.md §6, §10).",
+        f"min over the gains k, max over {players} of {game}; μ_u is the smallest μ tried whose "
+        "saddle point lies inside the concavity wall (the maximiser's problem strictly concave "
+        "there), and μ* below it the smallest μ at which some gains make that problem concave "
+        "at its maximum (minmaxpid's docs/formulation.md §6, §10).",
         "",
         md_table(["item", "value"], [
             ["preset", f"`{r['preset']}`"],
@@ -224,8 +225,11 @@ def _mu_star(m: Mapping[str, Any] | None) -> list[str]:
              f"least μ at which some gains make the fault player's problem concave at its "
              f"maximum ({m['status']}; from μ_c = {fmt(m['mu_start'])} at the threshold descent's "
              f"gains, {m['evaluations']} evaluations). Gains: {gains}; J* there = {fmt(m['J'])}. "
-             f"It is a local minimum over the gains, and no lower end is proven. The gains above "
-             f"it, tuned for J*, are the bisection's below.", ""]
+             + ("It is a local minimum over the gains" if m["status"] == "converged" else
+                "It is the best point the search found before its limit, not a proven local "
+                "minimum")
+             + ", and no lower end is proven. The bisection's gains (above) are tuned for J* at "
+               "the larger μ_u.", ""]
     if c:
         s0 = c.get("stage0_max_eig")
         lines += [f"Proof at μ = (1 + {fmt(c['eps'], 'g')})μ* = {fmt(c['mu'])}: the maximiser's "

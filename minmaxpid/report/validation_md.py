@@ -54,7 +54,7 @@ def _certificate(r: Mapping[str, Any]) -> list[str]:
     ff = d.get("fault_free", {})
     wc = d.get("worst_case")
     lines = ["## The certificate", "",
-             f"The saddle point at μ* = {_num(c['mu'])} (γ* = {_num(c['gamma'])}) with game "
+             f"The saddle point at μ_u = {_num(c['mu'])} (γ_u = {_num(c['gamma'])}) with game "
              f"value J* = {_num(c['J'])} promises, for the faults and initial errors where it is "
              "the maximum (locally),", "",
              "    ‖z‖²_L2 ≤ J* + μ* (‖φ‖²_L2 + δᵀP0δ),   z = (Q^½ q̂, R^½ u) over [0, t_f],", "",

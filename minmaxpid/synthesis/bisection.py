@@ -254,6 +254,9 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         except Exception as exc:  # noqa: BLE001 — μ* is reported beside the bisection, never fatal
             smallest = SmallestMu("failed", f"{type(exc).__name__}: {exc}", math.inf,
                                   np.asarray(k_start), None, math.inf, 0, ())
+        if progress is not None:
+            progress({"event": "smallest mu found", "mu": smallest.mu, "status": smallest.status,
+                      "evaluations": smallest.evaluations})
     curve = None
     if options.curve_points > 0 and smallest is not None and smallest.threshold is not None:
         curve = _curve(game, smallest, options, progress, info)

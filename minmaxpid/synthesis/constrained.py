@@ -62,7 +62,7 @@ class ConstrainedSaddle:
             failed: reason says how) or "failed" (the start has no concave maximum at μ).
         reason: one sentence.  mu: the L2-gain weight.  k [n_k], delta [n_x], phi [N, n_phi]:
             the saddle point.  J: V(k) = J at the maximum.  point_threshold: m(k).
-        active: names of the active constraints ("concavity wall", "K_I1 lower bound",
+        active: names of the active constraints ("concavity wall", "K_I1 floor" (the gain floor),
             "min_decay", "min_damping").  multipliers: {name: λ} (≥ 0; in units of J per unit
             of each constraint's scaled value, log-gain derivatives).
         kkt: {"stationarity": ‖∇V − Σλ∇c‖∞ / ‖∇V‖∞ over the free gains, "complementarity",
@@ -191,9 +191,9 @@ def _report(game: Game, mu: float, got, k, bounds, pole_cons, wall_at: float, na
                                                     / (2 * h) for e in eye])))
     for j in range(theta.size):
         if theta[j] - lo[j] <= NEAR:
-            candidates.append((f"{names[j]} lower bound", theta[j] - lo[j], eye[j]))
+            candidates.append((f"{names[j]} floor", theta[j] - lo[j], eye[j]))
         if hi[j] - theta[j] <= NEAR:
-            candidates.append((f"{names[j]} upper bound", hi[j] - theta[j], -eye[j]))
+            candidates.append((f"{names[j]} ceiling", hi[j] - theta[j], -eye[j]))
     lam, stationarity, comp = _kkt(grad_f, candidates, V)
     kkt = {"stationarity": stationarity, "complementarity": comp, "wall": float(c_wall)}
     ok = stationarity <= KKT_TOL and comp <= KKT_TOL and c_wall >= -ACTIVE

@@ -135,8 +135,9 @@ def smallest_mu(game: Game, k=None, *, max_iterations: int = 30, rtol: float = 1
                  "ftol": 0.1 * rtol, "gtol": 1e-5})
     status = "converged" if res.success else "max iterations"
     r = best[0]
+    what = "a local minimum" if res.success else "the best found, not a proven local minimum"
     return SmallestMu(status, f"L-BFGS-B: {res.message} after {res.nit} iterations; μ* = "
-                      f"{r.mu_c:.8g} from μ_c = {mu_start:.8g} at the start (a local minimum)",
+                      f"{r.mu_c:.8g} from μ_c = {mu_start:.8g} at the start ({what})",
                       r.mu_c, r.k, r, mu_start, len(cache), tuple(history))
 
 

@@ -198,7 +198,7 @@ def validate(game, worst: WorstCase | None, scenario_set: ScenarioSet, *,
             raise ValueError(f"the worst case must have k of {n_k}, δ of {n_x} and φ of shape {shape} "
                              f"(the game's), got {np.shape(worst.k)}, {np.shape(worst.delta)}, "
                              f"{np.shape(worst.phi)}")
-        gain_sets.insert(0, GainSet(name, worst.k, f"min–max synthesis, μ* = {worst.mu:.6g}"))
+        gain_sets.insert(0, GainSet(name, worst.k, f"min–max synthesis, μ_u = {worst.mu:.6g}"))
     if not gain_sets:
         raise ValueError("validate needs a worst case or at least one baseline gain set")
     rep = None
