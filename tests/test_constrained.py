@@ -101,12 +101,15 @@ def test_kkt_with_an_active_pole_constraint():
     assert pc.margins(loop, r.k).decay_margin >= -1e-9  # never violated
     ev = _Evaluator(game, mu, NewtonOptions(tol=1e-8), (jnp.asarray(r.delta), jnp.asarray(r.phi)))
     rng = np.random.default_rng(3)
+    checked = 0
     for _ in range(12):
         kk = r.k * np.exp(0.02 * rng.uniform(-1, 1, r.k.size))
         if pc.margins(loop, kk).ok:
             got = ev(kk)
             if got is not None:
+                checked += 1
                 assert float(got[0].checks["J"]) >= r.J - 1e-7 * abs(r.J)
+    assert checked >= 3  # the search did compare against feasible neighbours
 
 
 def test_an_interior_saddle_point_has_no_active_constraint():

@@ -278,7 +278,7 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
         else:
             ev.warm, ev.v = saved
     V_ref = max(abs(float(first[0].checks["J"])), 1e-12)
-    cache: dict[bytes, tuple] = {}
+    cache: dict[bytes, list | None] = {}  # [V/V_ref, ∇, c, ∇c or None, (pt, m, v)]
     best = [k_init, first]
     refused_value = [float(first[0].checks["J"]) / V_ref]
 
@@ -292,8 +292,7 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
             else:
                 pt, m, v = got
                 gV = np.asarray(pt.stage0.g_k) * k / V_ref
-                gm = threshold_gradient(game, mu, pt, v) * k / mu
-                cache[key] = (float(pt.checks["J"]) / V_ref, gV, wall_at - m / mu, -gm, got)
+                cache[key] = [float(pt.checks["J"]) / V_ref, gV, wall_at - m / mu, None, got]
                 if wall_at - m / mu >= -ACTIVE and pt.checks["J"] < best[1][0].checks["J"]:
                     best[:] = [k, got]
                 refused_value[0] = max(refused_value[0], cache[key][0])
@@ -311,12 +310,17 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
         r = evaluate(theta)
         return -1.0 if r is None else r[2]
 
-    def wall_jac(theta):
+    def wall_jac(theta):  # the third-derivative gradient, only when SLSQP asks for it
         r = evaluate(theta)
-        return np.zeros_like(theta) if r is None else r[3]
+        if r is None:
+            return np.zeros_like(theta)
+        if r[3] is None:
+            pt, _, v = r[4]
+            r[3] = -threshold_gradient(game, mu, pt, v) * np.exp(theta) / mu
+        return r[3]
 
     cons = [{"type": "ineq", "fun": wall, "jac": wall_jac}]
-    cons += [{"type": "ineq", "fun": fun} for _, fun in pole_cons]
+    cons += [{"type": "ineq", "fun": margin_of} for _, margin_of in pole_cons]
     theta0 = np.clip(np.log(k_init), lo, hi)
     res = scipy.optimize.minimize(fun, theta0, jac=jac, method="SLSQP",
                                   bounds=list(zip(lo, hi)), constraints=cons,

@@ -83,9 +83,6 @@ class Curve:
         return {"mu_star": self.mu_star, "J_free": self.J_free, "reason": self.reason,
                 "points": [p.to_json() for p in self.points]}
 
-    def at(self, mu: float) -> CurvePoint | None:
-        return next((p for p in self.points if p.mu == mu), None)
-
 
 def curve_point(game: Game, mu: float, start, options: NewtonOptions) -> CurvePoint:
     """The constrained saddle point at μ as a :class:`CurvePoint`."""
@@ -138,7 +135,7 @@ def robustness_curve(game: Game, start, mu_star: float, *, J_free: float, points
         if pt.status in ("converged", "not converged"):
             warm = (pt.saddle.k, pt.saddle.delta, pt.saddle.phi)
         done = pt.status == "converged" and pt.J <= (1.0 + WITHIN) * J_free
-        if done and len(out) >= points and all(mu <= p.mu for mu in extra for p in out[-1:]):
+        if done and len(out) >= points and max(extra, default=0.0) <= mu:
             reason = (f"J* = {pt.J:.6g} at μ = {mu:.6g} is within {WITHIN:.0%} of the fault-free "
                       f"optimum {J_free:.6g}")
             break

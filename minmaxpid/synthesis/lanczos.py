@@ -57,16 +57,15 @@ def top_eigenpair(game: Game, sw, mu: float, start=None, *, tol: float = 1e-10,
     q = np.concatenate([np.asarray(start[0]), np.asarray(start[1]).ravel()])
     if not game.with_delta:
         q[:n_x] = 0.0
-    basis, alphas, betas = [], [], []
+    basis, m_basis, alphas, betas = [], [], [], []  # q_i and M q_i
     q = q / math.sqrt(q @ m_apply(q))
     theta = y = None
     for j in range(max_steps):
         basis.append(q)
+        m_basis.append(m_apply(q))
         z = a_apply(q)
-        a = float(z @ m_apply(q))
-        alphas.append(a)
-        Q = np.stack(basis, axis=1)
-        MQ = np.stack([m_apply(b_vec) for b_vec in basis], axis=1)
+        alphas.append(float(z @ m_basis[-1]))
+        Q, MQ = np.stack(basis, axis=1), np.stack(m_basis, axis=1)
         for _ in range(2):  # full reorthogonalisation in the M-inner product, twice
             z = z - Q @ (MQ.T @ z)
         beta = math.sqrt(max(float(z @ m_apply(z)), 0.0))
