@@ -11,13 +11,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg
-from helpers import joint_game, small_game
+from helpers import EXAMPLES, joint_game
 
+from minmaxpid import Horizon, load_problem
 from minmaxpid._jax import jnp
 from minmaxpid.constraints import PoleConstraints, feasible_gains
-from minmaxpid.synthesis import Game, concavity_threshold
+from minmaxpid.synthesis import Game
 from minmaxpid.synthesis.certified import certified_threshold
-from minmaxpid.synthesis.constrained import _Evaluator, constrained_saddle, threshold_gradient
+from minmaxpid.synthesis.constrained import (_curvature_gradient, _Evaluator, constrained_saddle,
+                                              threshold_gradient)
 from minmaxpid.synthesis.lanczos import top_eigenpair
 from minmaxpid.synthesis.game import dense_hessian
 from minmaxpid.synthesis.saddle import NewtonOptions
@@ -53,32 +55,43 @@ def test_top_eigenpair_matches_the_dense_generalised_eigenproblem():
 
 
 def test_threshold_gradient_matches_central_differences():
-    """On the paper's robot (short horizon), where ∇²J_0 depends on the maximum, so that the
-    maximum's motion (the xᵀ∂_k∇_w J_0 term) matters; dropping that term fails this test."""
-    game = small_game("robust")
-    k = np.asarray(game.problem.k0)
-    # μ = 1.3 × the threshold at w = 0 (the certified threshold's own first trial is 2×): a
-    # concave maximum far enough from 0 for the curvature to move with it.
-    mu = 1.3 * concavity_threshold(game.problem, k, P0=game.P0)
-    _, d0, f0 = game.zero_point(k)
-    ev = _Evaluator(game, mu, NewtonOptions(tol=1e-8), (d0, f0))
+    """On a nonlinear robot (the planar two-link arm, short horizon) just above its certified
+    threshold, where ∇²J_0 depends on the maximum and the maximum moves fast with the gains, so
+    that the maximum's motion (the xᵀ∂_k∇_w J_0 term) matters: the test asserts that dropping it
+    is off by far more than the tolerance."""
+    problem = load_problem(EXAMPLES / "planar_2link.toml").replace(horizon=Horizon(0.3, 100))
+    game = Game.from_preset(problem, "robust")
+    k = np.asarray(problem.k0)
+    mu, ev = _maximum(game, k, mu_factor=1.005)
     pt, m, v = ev(k)
     g = threshold_gradient(game, mu, pt, v)
     g_V = np.asarray(pt.stage0.g_k)
+    # Each neighbour's maximum re-solved to round-off. The step is 1e-4·k: at 1e-5·k the
+    # change of ∇_w J is below the Newton tolerance for some gains, the ascent takes no step
+    # (one sweep) and the difference quotient misses the maximum's motion altogether.
+    ev.tol = 0.0
     fd_m, fd_V = [], []
     for j in range(k.size):
-        h = 1e-5 * k[j]
+        h = 1e-4 * k[j]
         vals = []
         for s in (1.0, -1.0):
             kk = k.copy()
             kk[j] += s * h
             ev.warm, ev.v = (pt.delta, pt.phi), v
             q = ev(kk)
+            assert q is not None and q[0].sweeps >= 2  # the maximum moved
             vals.append((q[1], float(q[0].checks["J"])))
         fd_m.append((vals[0][0] - vals[1][0]) / (2 * h))
         fd_V.append((vals[0][1] - vals[1][1]) / (2 * h))
-    np.testing.assert_allclose(g, fd_m, rtol=0, atol=1e-4 * np.abs(fd_m).max())
-    np.testing.assert_allclose(g_V, fd_V, rtol=0, atol=1e-5 * np.abs(fd_V).max())
+    fd_m = np.asarray(fd_m)
+    tol = 1e-6 * np.abs(fd_m).max()
+    np.testing.assert_allclose(g, fd_m, rtol=0, atol=tol)
+    np.testing.assert_allclose(g_V, fd_V, rtol=0, atol=1e-6 * np.abs(fd_V).max())
+    # Without the maximum's motion the gradient is only the partial derivative ∂_k s.
+    p = game.problem
+    s_k, _, _ = _curvature_gradient(p.scheme, p.weights, jnp.asarray(p.x0),
+                                    jnp.asarray(game.P0_array), pt.k, pt.delta, pt.phi, *v)
+    assert np.abs(np.asarray(s_k) - fd_m).max() > 30 * tol
 
 
 def test_kkt_with_an_active_pole_constraint():
