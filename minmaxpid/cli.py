@@ -119,6 +119,16 @@ def build_parser() -> argparse.ArgumentParser:
                       help="robust (default: uncertain initial state, cheap control) or paper "
                            "(Q = R = I, the paper's Problem 1)")
     _horizon_flags(tune)
+    point = tune.add_mutually_exclusive_group()
+    point.add_argument("--mu", type=float, metavar="MU",
+                       help="report the constrained saddle point at this L2-gain weight "
+                            "(above μ*) instead of the bisection's; overrides [synthesis]")
+    point.add_argument("--gamma", type=float, metavar="GAMMA",
+                       help="the same with the L2 gain γ = √μ")
+    point.add_argument("--fault-energy", type=float, metavar="E", dest="fault_energy",
+                       help="report the point of the robustness–performance curve with the "
+                            "smallest bound J* + μE on the worst-case cost of faults of energy "
+                            "τΣ‖φ‖² + δᵀP0δ ≤ E")
     _validate_flags(tune)
     tune.set_defaults(func=_command("cli_tune", "cmd_tune"))
 

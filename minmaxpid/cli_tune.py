@@ -36,6 +36,41 @@ def _load_checked(config, args, presets):
     return problem
 
 
+def _point_flags(args, preset: str) -> dict:
+    """--mu, --gamma or --fault-energy (at most one: argparse), checked before any work:
+    {"mu": μ} or {"fault_energy": E}, or {} for the file's [synthesis] choice."""
+    import math
+
+    for flag in ("mu", "gamma", "fault_energy"):
+        value = getattr(args, flag, None)
+        if value is None:
+            continue
+        option = "--" + flag.replace("_", "-")
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{option} must be a finite positive number, got {value!r}")
+        if preset == "paper":
+            raise ValueError(f"{option} chooses a point of the robust preset's curve; the paper "
+                             "preset reproduces the paper's bisection only")
+        return {"fault_energy": value} if flag == "fault_energy" else {
+            "mu": value ** 2 if flag == "gamma" else value}
+    return {}
+
+
+def _with_point(problem, named: dict):
+    """The problem with the flags' choice in place of the file's [synthesis] one."""
+    import dataclasses
+
+    if not named:
+        return problem
+    try:
+        solver = dataclasses.replace(problem.solver, mu=named.get("mu"),
+                                     fault_energy=named.get("fault_energy"))
+    except ValueError as err:
+        flag = "--fault-energy" if "fault_energy" in named else "--mu/--gamma"
+        raise ValueError(f"{flag}: {err}") from None
+    return problem.replace(solver=solver)
+
+
 def _tune(problem, preset: str, config: str, printer: ProgressPrinter):
     """Synthesis + responses + result record (nothing written yet)."""
     from .report.synthesis import responses, synthesis_record
@@ -49,8 +84,10 @@ def _tune(problem, preset: str, config: str, printer: ProgressPrinter):
     result = synthesize(problem, preset, progress=printer)
     synthesis_s = time.perf_counter() - t0
     mu = "n/a" if result.mu is None else f"{result.mu:.6g}"
-    printer.say(f"synthesis: {result.status_line} (μ = {mu}, "
-                f"{len(result.trials)} μ trials, {synthesis_s:.1f} s): {result.reason}")
+    how = (f"{len(result.trials)} μ trials" if result.selection is None else
+           f"point chosen by {result.selection.rule.replace('_', ' ')}, no bisection")
+    printer.say(f"synthesis: {result.status_line} (μ = {mu}, {how}, {synthesis_s:.1f} s): "
+                f"{result.reason}")
     t0 = time.perf_counter()
     trajectories = responses(result)
     record = synthesis_record(result, trajectories, config=config, version=_version(),
@@ -121,7 +158,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
         raise NotADirectoryError(f"--out {out_dir}: exists and is not a directory")
     from .report.outputs import write_tree
 
-    problem = _load_checked(args.config, args, (preset,))
+    named = _point_flags(args, preset)
+    problem = _with_point(_load_checked(args.config, args, (preset,)), named)
     printer = ProgressPrinter()
     result, trajectories, record = _tune(problem, preset, str(args.config), printer)
     validated = _validate_after(result, args.config, args, printer)

@@ -27,6 +27,11 @@ Schema (tables and keys; ``*`` = required; every other key has the default shown
                   certify_iterations (5; L-BFGS-B iterations of μ* = min over the gains of the
                   certified threshold μ_c(k); 0 = not computed), curve_points (8; points of the
                   robustness–performance curve, at least 2; 0 = no curve)
+    [synthesis]   which gains the synthesis reports (at most one key; none = the bisection's):
+                  mu (a named L2-gain weight: its constrained saddle point, no bisection), gamma
+                  (= √mu), fault_energy (a fault energy budget E: the curve's point of least
+                  J* + μE; minmaxpid.synthesis.selection); all need certify_iterations ≥ 1,
+                  fault_energy curve_points ≥ 2
     [evaluation]  settings of ``minmaxpid evaluate`` (see :class:`EvaluationSettings`; every key
                   optional): scenarios (path relative to this file, or "default"), samples
                   (int ≥ 0), seed (int ≥ 0), rtol, resolution (s), gravity ("true" | "measured"),
@@ -81,6 +86,7 @@ _SCHEMA: dict[str, dict[str, Any]] = {
     "solver": {"newton_tol": 1e-4, "bisection_tol": 1e-3, "max_newton_iterations": 50,
                "max_bisection_steps": 60, "descent_iterations": 20,
                "certify_iterations": 5, "curve_points": 8},
+    "synthesis": {"mu": None, "gamma": None, "fault_energy": None},
     # None = not set: `minmaxpid evaluate` then uses its own default (EvaluationSettings).
     "evaluation": {"scenarios": None, "samples": None, "seed": None, "rtol": None,
                    "resolution": None, "gravity": None, "batch_size": None, "gains": None},
@@ -313,7 +319,18 @@ class _Builder:
             value = self.get("solver", key)
             # Tolerances may be expressions ("1e-4"); iteration counts must be TOML integers.
             values[key] = self.number(where, key, value) if key.endswith("_tol") else value
-        return self.wrap(where, SolverOptions, **values)
+        chosen = {key: self.number("[synthesis]", key, self.get("synthesis", key))
+                  for key in _SCHEMA["synthesis"] if self.get("synthesis", key) is not None}
+        for key, v in chosen.items():
+            if not (math.isfinite(v) and v > 0):
+                raise self.fail("[synthesis]", f"{key} must be a finite positive number, got {v!r}")
+        if len(chosen) > 1:
+            raise self.fail("[synthesis]", f"set at most one of mu, gamma and fault_energy (each "
+                            f"chooses the tuned point), got {', '.join(sorted(chosen))}")
+        if "gamma" in chosen:
+            chosen = {"mu": chosen.pop("gamma") ** 2}
+        where = "[synthesis]" if chosen else where
+        return self.wrap(where, SolverOptions, **values, **chosen)
 
     def named_gains(self, n: int, gains: Any) -> dict[str, Gains]:
         """[evaluation.gains.<name>] tables -> name -> Gains (file order)."""

@@ -83,7 +83,10 @@ class Task:
 
 @dataclasses.dataclass(frozen=True)
 class SolverOptions:
-    """Tolerances of the synthesis (the paper's Section 6.1 values by default)."""
+    """Tolerances of the synthesis (the paper's Section 6.1 values by default), and which point
+    it reports: ``mu`` (a named L2-gain weight) or ``fault_energy`` (a fault energy budget E,
+    the point of the smallest bound J* + μE), at most one; None = the bisection's
+    (:mod:`minmaxpid.synthesis.selection`)."""
 
     newton_tol: float = 1e-4
     bisection_tol: float = 1e-3
@@ -92,6 +95,8 @@ class SolverOptions:
     descent_iterations: int = 20
     certify_iterations: int = 5
     curve_points: int = 8
+    mu: float | None = None
+    fault_energy: float | None = None
 
     def __post_init__(self):
         for name in ("newton_tol", "bisection_tol"):
@@ -108,6 +113,25 @@ class SolverOptions:
                 raise ValueError(f"{name} must be a non-negative integer, got {v!r}")
         if self.curve_points == 1:
             raise ValueError("curve_points must be 0 (no curve) or at least 2, got 1")
+        check_selection(self.mu, self.fault_energy, self.certify_iterations, self.curve_points)
+
+
+def check_selection(mu, fault_energy, certify_iterations: int, curve_points: int) -> None:
+    """The choice of the tuned point: a named μ or a fault energy budget (at most one), each a
+    finite positive number; both need μ* (certify_iterations ≥ 1), the budget the curve too."""
+    for name, v in (("mu", mu), ("fault_energy", fault_energy)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
+                              or not math.isfinite(v) or v <= 0):
+            raise ValueError(f"{name} must be a finite positive number, got {v!r}")
+    if mu is not None and fault_energy is not None:
+        raise ValueError(f"name at most one of mu (got {mu!r}) and fault_energy (got "
+                         f"{fault_energy!r}): each chooses the tuned point")
+    if (mu is not None or fault_energy is not None) and certify_iterations == 0:
+        raise ValueError("mu and fault_energy choose a point above μ*, which certify_iterations "
+                         "= 0 leaves out: set certify_iterations ≥ 1")
+    if fault_energy is not None and curve_points == 0:
+        raise ValueError("fault_energy chooses a point of the robustness–performance curve, "
+                         "which curve_points = 0 leaves out: set curve_points ≥ 2")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

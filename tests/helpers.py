@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from minmaxpid._jax import jax, jnp
-from minmaxpid.robots import CylindricalRobot, LagrangianRobot, Planar2LinkRobot
+from minmaxpid.robots import CylindricalRobot, LagrangianRobot, LinearJointRobot, Planar2LinkRobot
 from minmaxpid.robots.base import PRISMATIC, Robot
 
 # A planar arm with every parameter different, so that a swapped pair (lc1 ↔ lc2, I1 ↔ I2 …)
@@ -80,8 +80,20 @@ def lagrangian_planar() -> LagrangianRobot:
     return LagrangianRobot(T, U, 2, name="lagrangian_planar")
 
 
+@functools.cache
+def linear_joint_model() -> LinearJointRobot:
+    return LinearJointRobot(2.5)
+
+
+@functools.cache
+def lagrangian_linear_joint() -> LagrangianRobot:
+    return LagrangianRobot(lambda q, dq: 0.5 * 2.5 * dq[0] ** 2, lambda q: 0.0 * q[0], 1,
+                           name="lagrangian_linear_joint", joint_types=("prismatic",))
+
+
 ROBOTS = [
     ("cylindrical_3dof", cylindrical),
+    ("linear_joint", linear_joint_model),
     ("planar_2link_asymmetric", planar_asymmetric),  # covers the closed form better than defaults
     ("lagrangian_cylindrical", lagrangian_cylindrical),
     ("lagrangian_planar", lagrangian_planar),
@@ -92,6 +104,7 @@ ROBOT_PARAMS = [pytest.param(factory, id=name) for name, factory in ROBOTS]
 TWINS = [
     pytest.param(cylindrical, lagrangian_cylindrical, id="cylindrical_eqs94-97_vs_eqs85-92"),
     pytest.param(planar_asymmetric, lagrangian_planar, id="planar_spong_vs_first_principles"),
+    pytest.param(linear_joint_model, lagrangian_linear_joint, id="linear_joint_vs_energies"),
 ]
 
 

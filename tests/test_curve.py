@@ -1,32 +1,141 @@
-"""The robustness–performance curve (issue 13, item 3): one real synthesis on the linear joint.
+"""The robustness–performance curve and the choice of the tuned point (issue 13, item 3): one
+real ``minmaxpid tune`` on a linear joint, with a fault energy budget, that must reach
+"converged".
 
 Checked: at least 6 points from just above μ* to within 1 % of the fault-free optimum (from
 tune_nominal, an independent Newton solve without the fault player); J* falls as μ rises and
 never goes below the fault-free optimum; each point is a KKT point; the files (result.json
-``curve``, curve.png, the report's table); bad input.
+``curve`` and ``selection``, curve.png, the report's tables). The energy rule's point has the
+least bound J* + μE of every point compared, and (the wall does not bind on a linear loop, so
+dJ*/dμ = −e* by the envelope theorem) its worst fault's energy e* equals the budget E. A named
+μ's constrained saddle point, solved from μ*'s gains, equals the curve's point at that μ
+(reached from its neighbour). Bad input for every new key and flag.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 
 import numpy as np
 import pytest
-from helpers import joint_game
+from helpers import joint_game, run_main
 
-import minmaxpid as mmp
-from minmaxpid.config import ConfigError, problem_from_dict
+import minmaxpid.synthesis as synthesis_module
+from minmaxpid.config import ConfigError, load_problem, problem_from_dict
 from minmaxpid.report.synthesis import responses, synthesis_record, write_tune
-from minmaxpid.synthesis import NewtonOptions, SynthesisOptions
+from minmaxpid.synthesis import SynthesisOptions
 from minmaxpid.synthesis.curve import WITHIN, robustness_curve
+from minmaxpid.synthesis.selection import select_mu
+
+E = 0.005  # between the worst fault's energies at the curve's ends: an interior optimum
+
+JOINT = """# One mass on a horizontal prismatic joint (m = 2 kg): a linear loop.
+[robot]
+model = "linear_joint"
+
+[task]
+q0 = [0.0]
+qd = [0.5]
+
+[gains]
+K_P = [100.0]
+K_D = [30.0]
+K_I = [20.0]
+
+[horizon]
+t_f = 4.0
+N = 400
+
+[solver]
+newton_tol = 1e-7
+descent_iterations = 0
+certify_iterations = 3
+curve_points = 6
+"""
 
 
 @pytest.fixture(scope="module")
-def synthesis():
-    game = joint_game("robust")
-    options = SynthesisOptions(NewtonOptions(tol=1e-7), bisection_tol=0.05, descend=False,
-                               certify_iterations=3, curve_points=6)
-    return mmp.synthesize(game.problem, options=options, game=game)
+def run(tmp_path_factory):
+    base = tmp_path_factory.mktemp("curve")
+    config = base / "joint.toml"
+    config.write_text(JOINT)
+    captured = {}
+    real = synthesis_module.synthesize
+
+    def spy(*args, **kwargs):
+        captured["result"] = real(*args, **kwargs)
+        return captured["result"]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(synthesis_module, "synthesize", spy)
+        rc, stdout, stderr = run_main(["tune", config, "--fault-energy", E, "--no-validate",
+                                       "--out", base / "out"])
+    return rc, stdout, stderr, captured["result"], base
+
+
+@pytest.fixture(scope="module")
+def synthesis(run):
+    return run[3]
+
+
+def test_the_tune_with_a_fault_energy_budget_converges(run):
+    rc, stdout, stderr, result, base = run
+    assert rc == 0, stderr
+    assert result.status == "converged" and result.selection.rule == "fault_energy"
+    assert result.trials == ()  # no bisection
+    saved = json.loads((base / "out" / "result.json").read_text())
+    assert saved["status"] == "converged" and saved["mu"] == pytest.approx(result.mu)
+    assert saved["selection"]["fault_energy"] == E and saved["mu_lower"] is None
+    assert saved["problem"]["solver"]["fault_energy"] == E
+    assert all(v is not False for v in saved["checks_pass"].values()), saved["checks_pass"]
+    assert "tuned point (the least bound" in stderr
+
+
+def test_the_energy_rule_picks_the_least_bound(synthesis):
+    sel = synthesis.selection
+    bounds = [b for _, _, _, b in sel.candidates]
+    assert sel.bound == pytest.approx(min(bounds), rel=1e-12)
+    assert sel.bound == pytest.approx(sel.point.J + sel.mu * E, rel=1e-12)
+    for p in synthesis.curve.points:  # every curve point, the refined ones among them
+        if p.status == "converged":
+            assert sel.bound <= p.J + p.mu * E * (1 + 1e-12)
+    mus = [m for m, _, _, _ in sel.candidates]
+    assert min(mus) < sel.mu < max(mus)  # an interior optimum ...
+    # ... where d(J* + μE)/dμ = E − e* = 0 (the Brent search stops within 0.5 % of μ).
+    assert sel.point.fault_energy == pytest.approx(E, rel=0.02)
+    assert sel.saddle is not None and np.array_equal(synthesis.gains, sel.point.k)
+
+
+def test_a_named_mu_is_the_curves_point_from_another_start(synthesis):
+    point = synthesis.curve.points[3]
+    th = synthesis.smallest.threshold
+    game = synthesis.game
+    sel = select_mu(game, point.mu, synthesis.smallest.mu, (th.k, th.delta, th.phi), None,
+                    SynthesisOptions.from_problem(game.problem).newton)
+    assert sel.status == "converged" and sel.mu == point.mu
+    assert sel.point.J == pytest.approx(point.J, rel=1e-6)
+    np.testing.assert_allclose(sel.point.k, point.k, rtol=1e-3)
+    assert sel.saddle.checks["kkt_stationarity"] <= 1e-3
+    below = select_mu(game, 0.9 * synthesis.smallest.mu, synthesis.smallest.mu,
+                      (th.k, th.delta, th.phi), synthesis.curve, synthesis_module.NewtonOptions())
+    assert below.status == "infeasible mu" and below.saddle is None and below.mu is None
+    assert "not above μ*" in below.reason
+
+
+def test_an_infeasible_mu_is_reported_without_gains(synthesis, tmp_path):
+    below = select_mu(synthesis.game, 0.5 * synthesis.smallest.mu, synthesis.smallest.mu, None,
+                      None, synthesis_module.NewtonOptions())
+    assert below.status == "infeasible mu"
+    result = dataclasses.replace(synthesis, status=below.status, reason=below.reason, mu=None,
+                                 gamma=None, saddle=None, selection=below)
+    traj = responses(result)
+    record = synthesis_record(result, traj, config=None, version="test", timing={})
+    write_tune(tmp_path, result, traj, record)
+    text = (tmp_path / "report.md").read_text()
+    assert "No gains are known to make the faults' problem concave" in text
+    assert json.loads((tmp_path / "result.json").read_text())["gains"] is None
 
 
 def test_the_curve_runs_from_mu_star_to_the_fault_free_end(synthesis):
@@ -46,17 +155,18 @@ def test_the_curve_runs_from_mu_star_to_the_fault_free_end(synthesis):
         assert p.slowest_pole[0] < 0.0
 
 
-def test_the_curve_is_written(synthesis, tmp_path):
-    traj = responses(synthesis)
-    record = synthesis_record(synthesis, traj, config=None, version="test", timing={})
-    write_tune(tmp_path, synthesis, traj, record)
-    saved = json.loads((tmp_path / "result.json").read_text())["curve"]
+def test_the_curve_is_written(run):
+    synthesis, out = run[3], run[4] / "out"
+    saved = json.loads((out / "result.json").read_text())["curve"]
     assert len(saved["points"]) == len(synthesis.curve.points)
     assert saved["points"][0]["gains"]["K_P"] == pytest.approx([synthesis.curve.points[0].k[0]])
     assert saved["fault_free"]["status"] == "converged"
+    assert [p["mu"] for p in saved["points"] if p["tuned"]] == [synthesis.mu]
+    record = json.loads((out / "result.json").read_text())
     assert "curve.png" in record["files"]
-    assert (tmp_path / "curve.png").read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
-    text = (tmp_path / "report.md").read_text()
+    assert (out / "curve.png").read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+    text = (out / "report.md").read_text()
+    assert "**How the tuned point was chosen**" in text and "(tuned)" in text
     assert "**Robustness against performance**" in text
     assert text.count("| converged |") >= len(saved["points"])
     for line in text.splitlines():  # honest brackets (issue 13, item 2), the curve's rows too
@@ -84,3 +194,40 @@ def test_bad_input_is_refused():
         with pytest.raises(ConfigError, match="curve_points"):
             problem_from_dict({**data, "solver": {"curve_points": bad}}, source="x.toml")
     assert problem_from_dict({**data, "solver": {"curve_points": 0}}).solver.curve_points == 0
+    for table, match in (({"mu": -1.0}, "mu must be a finite positive"),
+                         ({"gamma": 0}, "gamma must be a finite positive"),
+                         ({"fault_energy": "x"}, "fault_energy"),
+                         ({"mu": 2.0, "gamma": 1.5}, "at most one of mu, gamma"),
+                         ({"mus": 2.0}, "did you mean 'mu'")):
+        with pytest.raises(ConfigError, match=match) as err:
+            problem_from_dict({**data, "synthesis": table}, source="x.toml")
+        assert "x.toml" in str(err.value) and "[synthesis]" in str(err.value)
+    with pytest.raises(ConfigError, match="certify_iterations"):
+        problem_from_dict({**data, "synthesis": {"mu": 2.0},
+                           "solver": {"certify_iterations": 0}}, source="x.toml")
+    with pytest.raises(ConfigError, match="curve_points"):
+        problem_from_dict({**data, "synthesis": {"fault_energy": 1.0},
+                           "solver": {"curve_points": 0}}, source="x.toml")
+    assert problem_from_dict({**data, "synthesis": {"gamma": 1.5}}).solver.mu == 2.25
+    for kwargs, match in (({"mu": 0.0}, "mu must"), ({"fault_energy": math.inf}, "fault_energy"),
+                          ({"mu": 1.0, "fault_energy": 1.0}, "at most one")):
+        with pytest.raises(ValueError, match=match):
+            SynthesisOptions(**kwargs)
+    problem = problem_from_dict(data)
+    with pytest.raises(ValueError, match="paper preset"):
+        synthesis_module.synthesize(problem, "paper", SynthesisOptions(mu=2.0))
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--mu", "-1"], "--mu must be a finite positive number"),
+    (["--gamma", "nan"], "--gamma must be a finite positive number"),
+    (["--mu", "2", "--fault-energy", "1"], "not allowed with argument"),
+    (["--mu", "2", "--preset", "paper"], "paper preset"),
+])
+def test_bad_point_flags_are_refused(tmp_path, argv, match):
+    config = tmp_path / "joint.toml"
+    config.write_text(JOINT)
+    rc, _, stderr = run_main(["tune", config, "--out", tmp_path / "out", *argv])
+    assert rc == 2 and match in stderr, stderr
+    assert not (tmp_path / "out").exists()
+    assert load_problem(config).solver.mu is None  # the flags change nothing in the file

@@ -9,7 +9,8 @@ from helpers import (ROBOT_PARAMS, STATES, TWINS, cylindrical, model_values, qua
 from scipy.integrate import solve_ivp
 
 from minmaxpid._jax import jax, jnp
-from minmaxpid.robots import CylindricalRobot, LagrangianRobot, Planar2LinkRobot, make_robot
+from minmaxpid.robots import (CylindricalRobot, LagrangianRobot, LinearJointRobot, Planar2LinkRobot,
+                              make_robot)
 
 
 
@@ -152,6 +153,7 @@ def test_make_robot_rejects_bad_input(model, parameters, error, match):
     (Planar2LinkRobot, {"m2": -0.5}, ValueError, r"m2 must be a finite positive number, got -0.5"),
     (Planar2LinkRobot, {"lc2": 1.5}, ValueError, r"lc2 must not exceed l2 = 1.0, got lc2 = 1.5"),
     (Planar2LinkRobot, {"gravity": math.nan}, ValueError, r"gravity must be finite, got nan"),
+    (LinearJointRobot, {"m": 0.0}, ValueError, r"m must be a finite positive number, got 0.0"),
 ])
 def test_model_parameters_validated(cls, kwargs, error, match):
     with pytest.raises(error, match=match):

@@ -283,8 +283,9 @@ def plot_faults(traj: "Trajectory", path: str | os.PathLike, *, s_p: int | None 
 
 def plot_curve(curve: Mapping, path: str | os.PathLike, *, title: str = "") -> Figure:
     """The robustness–performance curve: the L2 gain γ = √μ against the worst case J*, one dot
-    per constrained saddle point (filled where the concavity wall binds), with the fault-free
-    optimum J_free as a line. ``curve`` is result.json's ``curve``."""
+    per constrained saddle point (filled where the concavity wall binds; a star where a point
+    has ``tuned`` true: the point chosen as the tuned gains), with the fault-free optimum J_free
+    as a line. ``curve`` is result.json's ``curve``."""
     points = curve["points"]
     if not points:
         raise ValueError("the curve has no points")
@@ -299,6 +300,10 @@ def plot_curve(curve: Mapping, path: str | os.PathLike, *, title: str = "") -> F
     if wall.any():
         ax.plot(J[wall], gamma[wall], "o", **{k: v for k, v in _LINE.items() if k == "color"},
                 label="on the concavity wall")
+    chosen = [p for p in points if p.get("tuned")]
+    if chosen:
+        ax.plot([p["J"] for p in chosen], [p["gamma"] for p in chosen], "*", color="#d62728",
+                markersize=12, label="the tuned gains", zorder=5)
     J_free = curve.get("J_free")
     if J_free is not None and np.isfinite(J_free):
         ax.axvline(J_free, color="0.3", linestyle="--", linewidth=0.9,

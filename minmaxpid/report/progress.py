@@ -55,11 +55,21 @@ class ProgressPrinter:
                      else f"μ* not found ({event['status']})")
         elif event.get("event") == "curve start":
             self.say(f"robustness–performance curve: constrained saddle points from just above "
-                     f"μ* (at least {event['points']} points; the fault-free optimum first)")
+                     f"μ* (at least {event['points']} points)")
+        elif event.get("event") == "fault-free optimum":
+            self.say("the fault-free optimum min over the gains of J(φ = 0) (the curve's end, "
+                     "and a start for μ*)")
         elif event.get("event") == "curve":
             active = ", ".join(event["active"]) or "none active"
-            self.say(f"  curve point at μ = {event['mu']:.6g}: J* = {event['J']:.8g} "
+            what = "refined point" if event.get("refine") else "curve point"
+            self.say(f"  {what} at μ = {event['mu']:.6g}: J* = {event['J']:.8g} "
                      f"({event['status']}; {active})")
+        elif event.get("event") == "selected":
+            mu = "none" if event["mu"] is None else f"μ = {event['mu']:.6g}"
+            how = ("the named μ" if event["rule"] == "mu" else
+                   "the least bound J* + μE" + ("" if event["bound"] is None
+                                                else f" = {event['bound']:.6g}"))
+            self.say(f"tuned point ({how}): {mu}, {event['status']}; no bisection")
         elif event.get("event") == "evaluation":
             self.say(f"simulated {event['done']}/{event['total']} systems "
                      f"(class {event['class']})")

@@ -89,8 +89,9 @@ def check_verdicts(checks: Mapping[str, Any], tol: float,
                    status: str | None = None) -> dict[str, bool | None]:
     """Pass/fail of the saddle point's checks (None where a check does not apply).
 
-    grad_inf ≤ tol (test (51)); min_pivot > 0 (concave in φ); stage0_max_eig < 0 (concave in δ;
-    None without δ); min_eig_reduced_hessian > LM_FLOOR·max|eig| (a minimum in k, the solver's
+    grad_inf ≤ tol (test (51); the fault player's block alone at a constrained point);
+    min_pivot > 0 (concave in φ); stage0_max_eig < 0 (concave in δ; None without δ);
+    kkt_stationarity ≤ KKT_TOL (only at a constrained saddle point, a chosen μ); min_eig_reduced_hessian > LM_FLOOR·max|eig| (a minimum in k, the solver's
     own test; where ``checks`` lacks ``max_abs_eig_reduced_hessian``, > 0 and a saddle status
     other than "not a minimum in k").
     """
@@ -109,10 +110,15 @@ def check_verdicts(checks: Mapping[str, Any], tol: float,
         minimum = bool(lam > LM_FLOOR * scale)
     else:
         minimum = bool(lam > 0.0) and status != "not a minimum in k"
-    return {"grad_inf": None if g is None else bool(g <= tol),
-            "min_pivot": None if piv is None else bool(piv > 0.0),
-            "stage0_max_eig": None if s0 is None else bool(s0 < 0.0),
-            "min_eig_reduced_hessian": minimum}
+    out = {"grad_inf": None if g is None else bool(g <= tol),
+           "min_pivot": None if piv is None else bool(piv > 0.0),
+           "stage0_max_eig": None if s0 is None else bool(s0 < 0.0),
+           "min_eig_reduced_hessian": minimum}
+    if "kkt_stationarity" in checks:  # a constrained saddle point (a chosen μ)
+        from ..synthesis.constrained import KKT_TOL
+        kkt = num("kkt_stationarity")
+        out["kkt_stationarity"] = None if kkt is None else bool(kkt <= KKT_TOL)
+    return out
 
 
 def _gains(k, n: int) -> dict[str, list[float]]:
@@ -202,7 +208,8 @@ def _problem(synthesis: "Synthesis", config: str | None) -> dict[str, Any]:
                        "max_bisection_steps": s.max_bisection_steps,
                        "descent_iterations": s.descent_iterations,
                        "certify_iterations": s.certify_iterations,
-                       "curve_points": s.curve_points}}
+                       "curve_points": s.curve_points, "mu": s.mu,
+                       "fault_energy": s.fault_energy}}
 
 
 def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Trajectory"], *,
@@ -215,7 +222,7 @@ def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Traject
         trajectories: from :func:`responses`.  config: the problem file's path, for the record.
         timing: extra timings (s); ``total_s`` defaults to the synthesis's wall time.
     """
-    game, s = synthesis.game, synthesis.saddle
+    game, s, sel = synthesis.game, synthesis.saddle, synthesis.selection
     p = game.problem
     n = p.n
     tol = p.solver.newton_tol
@@ -250,14 +257,18 @@ def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Traject
         "gains": None if s is None else _gains(s.k, n),
         "mu": synthesis.mu,
         "gamma": synthesis.gamma,
-        "mu_lower": synthesis.mu_lower,
-        "mu_lower_note": "local: the bisection's saddle solve lost concavity there from a concave "
-                         "start; not a proven lower bound of mu (none is claimed)",
+        "mu_lower": None if sel is not None else synthesis.mu_lower,
+        "mu_lower_note": ("none: no bisection ran (the tuned point was chosen by "
+                          f"{sel.rule})" if sel is not None else
+                          "local: the bisection's saddle solve lost concavity there from a "
+                          "concave start; not a proven lower bound of mu (none is claimed)"),
+        "selection": None if sel is None else sel.to_json(n),
         "mu_star": _smallest(synthesis, n),
         "constraints": _constraints(synthesis),
         "J": None if s is None else s.J,
         "J_note": "game value J(k*, phi*, delta*; mu) = tau sum(q_hat'Q q_hat + u'R u - "
-                  "mu |phi|^2) - mu delta'P0 delta at the saddle point of mu = mu_u",
+                  "mu |phi|^2) - mu delta'P0 delta at the saddle point of mu = "
+                  + ("mu_u" if sel is None else "the chosen mu (a constrained saddle point)"),
         "saddle_status": None if s is None else s.status,
         "saddle_reason": None if s is None else s.reason,
         "checks": checks,
@@ -299,8 +310,10 @@ def _curve(synthesis: "Synthesis", n: int) -> dict[str, Any] | None:
     if c is None:
         return None
     out = c.to_json()
+    chosen = None if synthesis.selection is None else synthesis.selection.mu
     for point in out["points"]:
         point["gains"] = _gains(point["gains"], n)
+        point["tuned"] = chosen is not None and point["mu"] == chosen
     out["fault_free"] = synthesis.initial.get("curve", {}).get("fault_free")
     out["note"] = ("constrained saddle points: at each mu the best gains whose fault player's "
                    "problem stays concave at its maximum (KKT; active lists the constraints that "

@@ -28,6 +28,15 @@ STATUS_WORDS = {
                           "not a verified μ*.",
     "no feasible mu": "No μ tried gave a saddle point: there are no tuned gains.",
 }
+SELECTED_WORDS = {  # the statuses when the user chose the point (a μ or an energy budget)
+    "converged": "The tuned gains are the constrained saddle point at the chosen μ: a KKT point "
+                 "(the gains' gradient balanced by the active constraints' multipliers) where the "
+                 "faults' problem is concave at its maximum, so μ is certified.",
+    "not converged": "The constrained saddle solve at the chosen μ failed its KKT check: the gains "
+                     "reported are the best it found, not a verified local min–max solution.",
+    "infeasible mu": "No gains are known to make the faults' problem concave at the chosen μ: "
+                     "there are no tuned gains.",
+}
 CHECKS = (  # key, what it tests, criterion
     ("grad_inf", "stationarity, ‖∇J‖∞ (test (51), function-space scale)", "≤ newton_tol"),
     ("grad_inf_k", "  of which the gains' block", ""),
@@ -37,6 +46,8 @@ CHECKS = (  # key, what it tests, criterion
     ("stage0_max_eig", "concavity in δ: largest eigenvalue of V_xx(0) − 2μP0", "< 0"),
     ("min_eig_reduced_hessian", "minimum in k: smallest eigenvalue of the reduced Hessian",
      "> 10⁻⁶·max|eig| (not nearly singular)"),
+    ("kkt_stationarity", "constrained point: KKT residual ‖∇V − Σλ∇c‖∞/|J*| (log k)",
+     "≤ 10⁻³"),
 )
 
 
@@ -104,7 +115,8 @@ def _solved(r: Mapping[str, Any]) -> list[str]:
             ["controller", _controller(p.get("filter_time", 0.0))],
             ["initial gains", f"K_P = {fmt_vec(g['K_P'], 'g')}, K_D = {fmt_vec(g['K_D'], 'g')}, "
                               f"K_I = {fmt_vec(g['K_I'], 'g')}"],
-            ["tolerances", ", ".join(f"{k} = {v}" for k, v in p["solver"].items())],
+            ["tolerances", ", ".join(f"{k} = {v}" for k, v in p["solver"].items()
+                                     if v is not None)],
             ["config", f"`{p['config']}`" if p["config"] else "n/a"],
         ]), ""]
 
@@ -119,12 +131,22 @@ def _controller(T_f: float) -> str:
 
 def _result(r: Mapping[str, Any]) -> list[str]:
     lines = ["## Result", ""]
+    sel = r.get("selection")
+    if sel is None:
+        what = "μ (certified upper end μ_u)"
+        rows = [["μ where the bisection lost concavity (local, not a lower bound)",
+                 fmt(r["mu_lower"])]]
+    else:
+        what = ("μ (named)" if sel["rule"] == "mu" else
+                f"μ (least bound J* + μE for E = {fmt(sel['fault_energy'], 'g')})")
+        rows = [["bisection", "none (the tuned point was chosen, see below)"]]
     lines += [md_table(["quantity", "value"], [
-        ["μ (certified upper end μ_u)", fmt(r["mu"])], ["γ = √μ", fmt(r["gamma"])],
-        ["μ where the bisection lost concavity (local, not a lower bound)", fmt(r["mu_lower"])],
+        [what, fmt(r["mu"])], ["γ = √μ", fmt(r["gamma"])], *rows,
         ["J* (game value at the saddle point)", fmt(r["J"])],
-        ["final saddle solve", f"{fmt(r['saddle_status'])}: {fmt(r['saddle_reason'])}"]]), ""]
-    lines += _mu_star(r.get("mu_star"))
+        ["final saddle solve", f"{fmt(r['saddle_status'])}: {_short(fmt(r['saddle_reason']))}"]]),
+        ""]
+    lines += _selection(sel)
+    lines += _mu_star(r.get("mu_star"), sel is not None)
     lines += _curve(r.get("curve"))
     lines += _constraints(r.get("constraints"))
     if r["gains"] is None:
@@ -145,7 +167,7 @@ def _result(r: Mapping[str, Any]) -> list[str]:
     lines += ["Checks at the saddle point:", "",
               md_table(["check", "value", "criterion", "verdict"], rows), ""]
     w = r["worst_case"]
-    lines += ["Worst case at μ_u (trajectory and φ* in "
+    lines += [f"Worst case at {'μ_u' if r.get('selection') is None else 'μ'} (trajectory and φ* in "
               f"[`{w['phi_file']}`]({w['phi_file']})): δ* = q̂ {fmt_vec(w['delta_q_hat'])}, "
               f"q̇ {fmt_vec(w['delta_dq'])}, v {fmt_vec(w['delta_v'])}; peak |φ*| per channel "
               f"{fmt_vec(w['phi_max_abs'])}; τΣ‖φ*‖² = {fmt(w['phi_energy'], '.4g')}, δ*ᵀP0δ* = "
@@ -158,6 +180,25 @@ def _result(r: Mapping[str, Any]) -> list[str]:
                   f"above 1/(8τ) = {fmt(hf['cutoff_hz'], 'g')} Hz (per channel "
                   f"{', '.join(fmt(100 * c, '.2g') + ' %' for c in hf['by_channel'])}); a worst "
                   f"case that belongs to the robot, not to the grid, keeps this below 1 %.", ""]
+    return lines
+
+
+def _selection(sel: Mapping[str, Any] | None) -> list[str]:
+    """How the tuned point was chosen (a named μ or a fault energy budget)."""
+    if sel is None:
+        return []
+    lines = [f"**How the tuned point was chosen** ({sel['status']}): {sel['reason']}.", ""]
+    if sel["rule"] == "fault_energy" and sel["candidates"]:
+        E = sel["fault_energy"]
+        lines += [f"For every fault of energy τΣ‖φ‖² + δᵀP0δ ≤ E = {fmt(E, 'g')} the worst-case "
+                  "cost is at most J*(μ) + μE at each μ below (local: J* is the value at the "
+                  "maximum the solver reached, a concave one); e* is the worst fault's own "
+                  "energy there.", "",
+                  md_table(["μ", "J*", "e*", "J* + μE"],
+                           [[fmt(c["mu"], ".5g"), fmt(c["J"], ".5g"),
+                             fmt(c["worst_fault_energy"], ".4g"),
+                             ("**" + fmt(c["bound"], ".5g") + "**") if c["mu"] == sel["mu"]
+                             else fmt(c["bound"], ".5g")] for c in sel["candidates"]]), ""]
     return lines
 
 
@@ -175,6 +216,9 @@ def _at_bounds(at_bounds: Sequence[Mapping[str, Any]]) -> list[str]:
 
 
 def _bisection(r: Mapping[str, Any]) -> list[str]:
+    if not r["bisection"] and r.get("selection") is not None:
+        return []
+
     def bracket(b):
         return f"[{fmt(b[0])}, {'∞' if b[1] is None else fmt(b[1])}]"
 
@@ -214,7 +258,7 @@ def _proposition1(r: Mapping[str, Any]) -> list[str]:
             f"= {fmt(i['feedthrough_bound'])} (neither bounds μ* of the game).", ""] + _descent(i)
 
 
-def _mu_star(m: Mapping[str, Any] | None) -> list[str]:
+def _mu_star(m: Mapping[str, Any] | None, selected: bool = False) -> list[str]:
     """The smallest certifiable μ, min over the gains of μ_c(k), with its proof."""
     if not m or m.get("mu") is None:
         why = "not computed" if not m else f"{m['status']}: {m['reason']}"
@@ -228,8 +272,9 @@ def _mu_star(m: Mapping[str, Any] | None) -> list[str]:
              + ("It is a local minimum over the gains" if m["status"] == "converged" else
                 "It is the best point the search found before its limit, not a proven local "
                 "minimum")
-             + ", and no lower end is proven. The bisection's gains (above) are tuned for J* at "
-               "the larger μ_u.", ""]
+             + ", and no lower end is proven. "
+             + ("The tuned gains (above) are those of the chosen μ." if selected else
+                "The bisection's gains (above) are tuned for J* at the larger μ_u."), ""]
     if c:
         s0 = c.get("stage0_max_eig")
         lines += [f"Proof at μ = (1 + {fmt(c['eps'], 'g')})μ* = {fmt(c['mu'])}: the maximiser's "
@@ -250,7 +295,8 @@ def _curve(c: Mapping[str, Any] | None) -> list[str]:
         g = p["gains"]
         gains = "; ".join(fmt_vec(g[key], ".4g") for key in ("K_P", "K_D", "K_I"))
         pole = p["slowest_pole"]
-        rows.append([fmt(p["mu"], ".5g"), fmt(p["gamma"], ".5g"), fmt(p["J"], ".5g"),
+        mu = fmt(p["mu"], ".5g") + (" (tuned)" if p.get("tuned") else "")
+        rows.append([mu, fmt(p["gamma"], ".5g"), fmt(p["J"], ".5g"),
                      fmt(p["J_nominal"], ".5g"), gains, fmt(pole["re"], ".3g"),
                      ", ".join(p["active"]) or "none", p["status"]])
     head = ["μ", "γ", "J*", "J(φ = 0)", "K_P; K_D; K_I", "slowest pole (1/s)", "active",
@@ -344,7 +390,8 @@ def _validation(r: Mapping[str, Any]) -> list[str]:
 def tune_markdown(record: Mapping[str, Any]) -> str:
     """report.md for the JSON-ready result record of :func:`.synthesis.synthesis_record`."""
     rob = record["problem"]["robot"]["model"]
-    words = STATUS_WORDS.get(record["status"], "")
+    words = (STATUS_WORDS if record.get("selection") is None else SELECTED_WORDS).get(
+        record["status"], "")
     lines = [f"# Min–max PID tuning: {rob}, `{record['preset']}` preset", "",
              f"**Status: {record.get('status_line') or record['status']}.** {words}", "",
              f"Reason: {record['reason']}", "",

@@ -7,6 +7,8 @@ Built-in models, by registry name (see :func:`make_robot`):
 
     "cylindrical_3dof"       CylindricalRobot, the paper's RPP robot, eqs. (94)–(97), Table 2
     "planar_2link"           Planar2LinkRobot, two-link arm in a vertical plane (Spong §7.4.2)
+    "linear_joint"           LinearJointRobot, one mass on a horizontal prismatic joint (a linear
+                             loop: the model to check the tool against linear theory)
     "cylindrical_3dof_urdf"  the paper's robot from its URDF (rigid-body algorithms)
     "puma560"                the PUMA 560, Corke & Armstrong-Hélouvry parameters (standard DH)
     "ur5"                    a 6-DOF UR5-class arm from its URDF (published inertials)
@@ -28,6 +30,7 @@ from .chain import Chain, Inertial, Joint
 from .cylindrical import CylindricalRobot
 from .dh import DHLink, dh_chain
 from .lagrangian import LagrangianRobot
+from .linear_joint import LinearJointRobot
 from .planar2link import Planar2LinkRobot
 from .properties import ModelConstants, model_constants
 from .puma560 import puma560
@@ -37,6 +40,7 @@ from .urdf import load_urdf, packaged_urdf, urdf_robot
 _REGISTRY: dict[str, type[Robot]] = {
     CylindricalRobot.name: CylindricalRobot,
     Planar2LinkRobot.name: Planar2LinkRobot,
+    LinearJointRobot.name: LinearJointRobot,
 }
 
 
@@ -122,6 +126,7 @@ __all__ = [
     "Robot",
     "CylindricalRobot",
     "Planar2LinkRobot",
+    "LinearJointRobot",
     "LagrangianRobot",
     "ModelConstants",
     "model_constants",

@@ -35,6 +35,7 @@ from typing import Callable
 import numpy as np
 
 from ..constraints import feasible_gains
+from ..problem import check_selection
 from .._jax import jnp
 from . import riccati
 from .bounds import DEFAULT_CEILING, DEFAULT_FLOOR, gains_at_bounds
@@ -44,6 +45,7 @@ from .initialise import descend_threshold
 from .proposition1 import check_proposition1
 from .saddle import NewtonOptions, Saddle, solve_saddle
 from .curve import Curve, robustness_curve
+from .selection import Selection, select_energy, select_mu
 from .nominal import tune_nominal
 from .smallest_mu import SmallestMu, certificate, smallest_mu
 from .threshold import threshold_at
@@ -76,6 +78,8 @@ class Synthesis:
             Hessian in k is not positive definite), "bracket not closed" (max bisection steps)
             "no feasible mu" (no trial reached a saddle point) or "infeasible constraints" (no
             gains near the initial ones meet the problem's pole constraints; nothing solved).
+            With a named μ or energy budget: "converged" (a KKT point), "not converged" (the
+            KKT check failed) or "infeasible mu" (no gains known concave there).
         reason: in words.  preset: the game's preset.  game: the game solved.
         mu: certified μ_u (None without one).  gamma: √μ_u.  mu_lower: the bracket's lower end.
         saddle: the saddle point at μ_u (k*, δ*, φ*, J*, checks, Newton history), or None.
@@ -85,6 +89,9 @@ class Synthesis:
             when not computed.  certificate: its proof at (1 + ε)μ* (:func:`.certificate`).
         curve: the robustness–performance curve from μ* (:mod:`.curve`), or None (not
             computed, or it failed: ``initial["curve"]`` says why).
+        selection: how the tuned point was chosen when the user named a μ or a fault energy
+            budget (:mod:`.selection`; no bisection then: ``trials`` is empty, ``mu`` the chosen
+            μ, ``saddle`` the constrained saddle point there); None: the bisection's.
     """
 
     status: str
@@ -101,6 +108,7 @@ class Synthesis:
     smallest: SmallestMu | None = None
     certificate: dict | None = None
     curve: Curve | None = None
+    selection: Selection | None = None
 
     @property
     def gains(self) -> np.ndarray | None:
@@ -139,6 +147,8 @@ class SynthesisOptions:
     descent_iterations: int = 20
     certify_iterations: int = 5  # L-BFGS-B iterations of μ* = min_k μ_c(k); 0 = not computed
     curve_points: int = 8        # the robustness–performance curve (needs μ*); 0 = no curve
+    mu: float | None = None            # a named μ: its constrained saddle point, no bisection
+    fault_energy: float | None = None  # a budget E: the curve's point of least J* + μE
 
     def __post_init__(self):
         if not (0 < self.bisection_tol < 1):
@@ -146,6 +156,12 @@ class SynthesisOptions:
         c = self.curve_points
         if isinstance(c, bool) or not isinstance(c, int) or c < 0 or c == 1:
             raise ValueError(f"curve_points must be 0 or an integer ≥ 2, got {c!r}")
+        check_selection(self.mu, self.fault_energy, self.certify_iterations, c)
+
+    @property
+    def selects(self) -> bool:
+        """The tuned point is named (μ or a fault energy budget), not the bisection's."""
+        return self.mu is not None or self.fault_energy is not None
 
     @classmethod
     def from_problem(cls, problem) -> "SynthesisOptions":
@@ -153,7 +169,8 @@ class SynthesisOptions:
         return cls(NewtonOptions(tol=s.newton_tol, max_iterations=s.max_newton_iterations),
                    s.bisection_tol, s.max_bisection_steps, descend=s.descent_iterations > 0,
                    descent_iterations=max(1, s.descent_iterations),
-                   certify_iterations=s.certify_iterations, curve_points=s.curve_points)
+                   certify_iterations=s.certify_iterations, curve_points=s.curve_points,
+                   mu=s.mu, fault_energy=s.fault_energy)
 
 
 def _threshold(game: Game, point, mu_ref: float) -> float:
@@ -177,21 +194,57 @@ def _initial_info(game: Game) -> dict:
             "proposition1_mu_lower": prop1.mu_lo, "proposition1": prop1}
 
 
-def _curve(game: Game, smallest: SmallestMu, options: SynthesisOptions, progress, info: dict):
+def _fault_free(game: Game, options: SynthesisOptions, k_start, info: dict):
+    """The fault-free optimum min_k J(k, φ = 0, δ = 0) (the curve's end and a start for μ*),
+    or None when it failed (never fatal)."""
+    try:
+        free = tune_nominal(game, options.newton, start=k_start)
+    except Exception as exc:  # noqa: BLE001
+        info["fault_free"] = {"error": f"{type(exc).__name__}: {exc}"}
+        return None
+    info["fault_free"] = {"status": free.status, "J": free.J, "gains": free.k.tolist()}
+    return free if math.isfinite(free.J) and free.J > 0 else None
+
+
+def _curve(game: Game, smallest: SmallestMu, free, options: SynthesisOptions, progress,
+           info: dict):
     """The robustness–performance curve from μ*'s gains and maximum; never fatal (like μ*)."""
     th = smallest.threshold
     try:
         if progress is not None:
             progress({"event": "curve start", "points": options.curve_points})
-        free = tune_nominal(game, options.newton, start=smallest.k)
-        info["curve"] = {"fault_free": {"status": free.status, "J": free.J,
-                                        "gains": free.k.tolist()}}
+        if free is None:
+            raise ValueError(f"no fault-free optimum: {info.get('fault_free')}")
+        info["curve"] = {"fault_free": info["fault_free"]}
+        named = () if options.mu is None or not options.mu > smallest.mu else (options.mu,)
         return robustness_curve(game, (th.k, th.delta, th.phi), smallest.mu, J_free=free.J,
                                 points=options.curve_points, options=options.newton,
-                                progress=progress)
+                                extra=named, progress=progress)
     except Exception as exc:  # noqa: BLE001 — the curve is reported beside the bisection
         info["curve"] = {"error": f"{type(exc).__name__}: {exc}"}
         return None
+
+
+def _selected(game, smallest, proof, curve, options, progress, info, t0) -> Synthesis:
+    """The Synthesis of a named μ or fault energy budget (no bisection)."""
+    found = smallest is not None and smallest.threshold is not None
+    if options.mu is not None:
+        th = smallest.threshold if found else None
+        sel = select_mu(game, options.mu, smallest.mu if found else None,
+                        None if th is None else (th.k, th.delta, th.phi), curve, options.newton)
+    elif curve is None:
+        sel = Selection("fault_energy", "infeasible mu", "no robustness–performance curve to "
+                        f"choose from: {info.get('curve', {}).get('error', 'μ* was not found')}",
+                        None, options.fault_energy, None, None)
+    else:
+        sel, curve = select_energy(game, options.fault_energy, curve, options.newton, progress)
+    if progress is not None:
+        progress({"event": "selected", "rule": sel.rule, "mu": sel.mu, "status": sel.status,
+                  "bound": sel.bound})
+    mu = sel.mu
+    return Synthesis(sel.status, sel.reason, game.preset, game, mu,
+                     None if mu is None else math.sqrt(mu), 0.0, sel.saddle, (), info,
+                     time.perf_counter() - t0, smallest, proof, curve, sel)
 
 
 def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None = None,
@@ -211,6 +264,9 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
     t0 = time.perf_counter()
     game = Game.from_preset(problem, preset) if game is None else game
     options = SynthesisOptions.from_problem(game.problem) if options is None else options
+    if options.selects and game.preset == "paper":
+        raise ValueError("mu and fault_energy choose a point of the robust preset's curve; the "
+                         "paper preset reproduces the paper's bisection only")
     game.problem.check_stability()
     info = _initial_info(game)
     mu_c0 = _threshold(game, game.zero_point(), 1.0)
@@ -241,13 +297,17 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         k_start, mu_start = descent.k, descent.mu_c
         info["descent"] = {"gains": descent.k.tolist(), "threshold": descent.mu_c,
                            "evaluations": descent.evaluations, "message": descent.message}
-    smallest = proof = None
+    smallest = proof = free = None
     # The paper preset reproduces the paper's algorithm (its bisection) and nothing more.
     if options.certify_iterations > 0 and game.preset != "paper":
+        if progress is not None:
+            progress({"event": "fault-free optimum"})
+        free = _fault_free(game, options, k_start, info)
         if progress is not None:
             progress({"event": "smallest mu", "iterations": options.certify_iterations})
         try:
             smallest = smallest_mu(game, k_start, max_iterations=options.certify_iterations,
+                                   starts=() if free is None else (free.k,),
                                    progress=progress)
             if smallest.threshold is not None:
                 proof = certificate(game, smallest)
@@ -259,7 +319,9 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
                       "evaluations": smallest.evaluations})
     curve = None
     if options.curve_points > 0 and smallest is not None and smallest.threshold is not None:
-        curve = _curve(game, smallest, options, progress, info)
+        curve = _curve(game, smallest, free, options, progress, info)
+    if options.selects:
+        return _selected(game, smallest, proof, curve, options, progress, info, t0)
     start = game.zero_point(k_start)
     trials: list[Trial] = []
     lo, hi = 0.0, math.inf

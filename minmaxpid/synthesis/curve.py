@@ -48,6 +48,8 @@ class CurvePoint:
         slowest_pole: (re, im) of the slowest pole of the loop at the set-point (1/s).
         status: the constrained saddle's status.  active: its active constraints.
         multipliers: their KKT multipliers.  stationarity: the KKT residual.
+        fault_energy: e* = τ Σ‖φ*_i‖² + δ*ᵀP0δ*, the energy of the worst fault at this point
+            (the game's penalty; d J*/dμ = −e* where the wall does not bind).
     """
 
     mu: float
@@ -60,6 +62,7 @@ class CurvePoint:
     active: tuple
     multipliers: dict
     stationarity: float
+    fault_energy: float
     saddle: ConstrainedSaddle = dataclasses.field(repr=False, compare=False)
 
     def to_json(self) -> dict:
@@ -67,7 +70,8 @@ class CurvePoint:
                 "gains": self.k.tolist(), "slowest_pole": {"re": self.slowest_pole[0],
                                                            "im": self.slowest_pole[1]},
                 "status": self.status, "active": list(self.active),
-                "multipliers": self.multipliers, "stationarity": self.stationarity}
+                "multipliers": self.multipliers, "stationarity": self.stationarity,
+                "worst_fault_energy": self.fault_energy}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,9 +97,12 @@ def curve_point(game: Game, mu: float, start, options: NewtonOptions) -> CurvePo
     _, d0, f0 = game.zero_point(k)
     J_nominal = float(game_objective(p.scheme, p.weights, jnp.asarray(p.x0),
                                      jnp.asarray(game.P0_array), jnp.asarray(k), d0, f0, 0.0))
+    delta = np.asarray(r.delta)
+    energy = float(p.horizon.tau * np.sum(np.asarray(r.phi) ** 2)
+                   + delta @ (np.asarray(game.P0_array) @ delta))
     return CurvePoint(float(mu), math.sqrt(mu), float(r.J), J_nominal, k,
                       (float(lam.real), float(abs(lam.imag))), r.status, r.active,
-                      r.multipliers, float(r.kkt.get("stationarity", math.nan)), r)
+                      r.multipliers, float(r.kkt.get("stationarity", math.nan)), energy, r)
 
 
 def robustness_curve(game: Game, start, mu_star: float, *, J_free: float, points: int = 8,

@@ -12,7 +12,9 @@ envelope-theorem gradient of μ_c, at most 3 evaluations per iteration (its line
 otherwise spend dozens on digits below the accuracy of μ_c); each evaluation warm-starts the maximiser's branch from the
 last one's maximum, 1 % above its μ_c. Gains that make the discrete loop unstable, or whose branch
 has no concave maximum, are refused by a large value, from which L-BFGS-B backs off. The start
-is the threshold descent's point when one is given (:mod:`.initialise`).
+is the best of the threshold descent's point (:mod:`.initialise`) and the other starts given
+(the synthesis adds the fault-free optimum: on a linear joint its gains, K_I at the floor,
+have μ_c 12 % below the descent's local minimum).
 
 The result is a local minimum of μ_c over the gains: every claim is local, and a lower end of
 μ* is never claimed here. :func:`certificate` recomputes μ_c at the minimiser to a tighter
@@ -68,11 +70,15 @@ class SmallestMu:
 
 
 def smallest_mu(game: Game, k=None, *, max_iterations: int = 30, rtol: float = 1e-4,
-                free=None, progress: Callable[[dict], None] | None = None) -> SmallestMu:
+                free=None, starts=(), progress: Callable[[dict], None] | None = None
+                ) -> SmallestMu:
     """Minimise μ_c(k) over the gains from k (default: the problem's initial gains).
 
     Args:
         game: the game.  k: [n_k] start.  max_iterations: L-BFGS-B iterations.
+        starts: further candidate starts ([n_k] gains each, e.g. the fault-free optimum): μ_c
+            is evaluated at each, and L-BFGS-B starts from the one with the lowest (its box is
+            centred there).
         rtol: relative accuracy of each μ_c (each value is certified whatever rtol: it is a μ
             with a concave maximum; rtol only says how close to the branch's end it is; 1e-4
             takes about half the trials of 1e-6).  free: indices of the gains that may move (default
@@ -123,11 +129,21 @@ def smallest_mu(game: Game, k=None, *, max_iterations: int = 30, rtol: float = 1
 
     theta0 = np.log(k_start)
     f0, _ = evaluate(theta0)
+    for other in starts:
+        other = np.asarray(other, dtype=np.float64)
+        if other.shape != k_start.shape or not np.all(np.isfinite(other)) or np.any(other <= 0):
+            raise ValueError(f"every start must hold {p.loop.n_k} finite positive gains, got "
+                             f"{other!r}")
+        last.clear()  # a cold start: another branch of the maximiser
+        theta = np.log(np.where(np.isin(np.arange(other.size), list(free)), other, k_start))
+        f, _ = evaluate(theta)
+        if f < f0:
+            theta0, f0 = theta, f
     if not best:
         return SmallestMu("failed", "the start has no certified threshold (unstable gains, or no "
                           "concave maximum of the maximiser's problem at any μ tried)",
                           math.inf, k_start, None, math.inf, len(cache), tuple(history))
-    mu_start = best[0].mu_c
+    mu_start = best[0].mu_c  # the best start's
     res = scipy.optimize.minimize(
         evaluate, theta0, jac=True, method="L-BFGS-B",
         bounds=[(t - BOX, t + BOX) if j in free else (t, t) for j, t in enumerate(theta0)],
