@@ -47,6 +47,8 @@ def pytest_configure(config):  # known without xdist too (`-p no:xdist`)
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
+        if item.get_closest_marker("xdist_group") is not None:  # the module's own choice
+            continue
         info = getattr(item, "_fixtureinfo", None)
         defs = info.name2fixturedefs.values() if info is not None else ()
         # tmp_path_factory is session-scoped but cheap: it does not tie a test to a worker.

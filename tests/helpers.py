@@ -185,21 +185,21 @@ def small_game(preset: str = "robust"):
     return Game.from_preset(problem, preset)
 
 
-def _joint_T(q, dq):
-    return 0.5 * 2.0 * dq[0] ** 2  # m = 2 kg
-
-
-def _joint_U(q):
-    return 0.0 * q[0]
+# The modules whose tests synthesise on the linear joint (joint_game, the packaged model) carry
+# ``pytestmark = LINEAR_JOINT``: on one xdist worker they share its compiled functions (about
+# 30 s of compiling per module otherwise; tests/conftest.py leaves their group alone).
+LINEAR_JOINT = pytest.mark.xdist_group("linear_joint")
 
 
 @functools.cache
 def joint_game(preset: str = "robust"):
-    """One linear joint (m = 2 kg, no gravity): a small, well-posed game for the solver tests."""
+    """One linear joint (m = 2 kg, no gravity): a small, well-posed game for the solver tests.
+
+    The packaged ``linear_joint`` model, so that a problem file naming it (tests/test_curve.py)
+    builds an equal loop and reuses these tests' compiled functions in the same process."""
     from minmaxpid import Gains, Horizon, Problem, Task
     from minmaxpid.synthesis import Game
-    robot = LagrangianRobot(_joint_T, _joint_U, 1, name="linear_joint")
-    problem = Problem(robot, Task([0.0], [0.5]), Gains([100.0], [30.0], [20.0]),
+    problem = Problem(LinearJointRobot(2.0), Task([0.0], [0.5]), Gains([100.0], [30.0], [20.0]),
                       horizon=Horizon(4.0, 400))
     return Game.from_preset(problem, preset)
 

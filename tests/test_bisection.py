@@ -12,10 +12,12 @@ import math
 
 import numpy as np
 import pytest
-from helpers import joint_game as small_game
+from helpers import LINEAR_JOINT, joint_game as small_game
 
 from minmaxpid.synthesis import SynthesisOptions, concavity_threshold, synthesize
 from minmaxpid.synthesis.bisection import FEASIBLE
+
+pytestmark = LINEAR_JOINT
 
 # No robustness–performance curve here: tests/test_curve.py runs one (and checks its report
 # for claimed lower ends too); on this robot it would cost minutes of the suite.

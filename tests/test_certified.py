@@ -13,10 +13,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from helpers import joint_game, small_game
+from helpers import LINEAR_JOINT, joint_game, small_game
 from minmaxpid.synthesis import concavity_threshold
 from minmaxpid.synthesis.certified import certified_threshold
 from minmaxpid.synthesis.smallest_mu import certificate, smallest_mu
+
+pytestmark = LINEAR_JOINT
 
 
 def test_linear_joint_threshold_is_the_one_at_zero():

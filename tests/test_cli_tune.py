@@ -325,7 +325,7 @@ def test_trajectory_files(tuned):
     assert worst.shape == (401, 28) and np.all(np.isnan(worst[-1, 22:]))  # 5n states + filter
     np.testing.assert_allclose(worst[0, 1:4], tuned.result["worst_case"]["delta_q_hat"],
                                atol=1e-15)  # q(0) = q0 + δ_q̂ with q0 = 0
-    for name in ("trajectory_nominal.csv", "trajectory_initial.csv"):
+    for name in ("trajectory_tuned.csv", "trajectory_initial.csv"):
         header, data = read_csv(tuned.out / name)
         assert header[:4] == ["t", "q1", "q2", "q3"] and data.shape == (401, 22)
         np.testing.assert_array_equal(data[0, 1:4], 0.0)

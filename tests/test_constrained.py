@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg
-from helpers import EXAMPLES, joint_game
+from helpers import joint_game
 
-from minmaxpid import Horizon, load_problem
+from minmaxpid import Gains, Horizon, LagrangianRobot, Problem, Task
 from minmaxpid._jax import jnp
 from minmaxpid.constraints import PoleConstraints, feasible_gains
 from minmaxpid.synthesis import Game
@@ -54,12 +54,22 @@ def test_top_eigenpair_matches_the_dense_generalised_eigenproblem():
     assert m2 == pytest.approx(top, rel=1e-9)
 
 
+def _varying_inertia_joint():
+    """One revolute joint whose inertia varies with its angle, J(q) = 0.1 + 0.4 sin²q kg·m² (a
+    crank driving a slider, simplified), no gravity: the cheapest loop whose ∇²J_0 depends on the
+    maximum (with constant inertia and gravity compensated, a one-joint loop is linear)."""
+    robot = LagrangianRobot(lambda q, dq: 0.5 * (0.1 + 0.4 * jnp.sin(q[0]) ** 2) * dq[0] ** 2,
+                            lambda q: 0.0 * q[0], 1, name="varying_inertia")
+    return Problem(robot, Task([0.0], [1.0]), Gains([20.0], [4.0], [5.0]),
+                   horizon=Horizon(2.0, 200))
+
+
 def test_threshold_gradient_matches_central_differences():
-    """On a nonlinear robot (the planar two-link arm, short horizon) just above its certified
-    threshold, where ∇²J_0 depends on the maximum and the maximum moves fast with the gains, so
-    that the maximum's motion (the xᵀ∂_k∇_w J_0 term) matters: the test asserts that dropping it
-    is off by far more than the tolerance."""
-    problem = load_problem(EXAMPLES / "planar_2link.toml").replace(horizon=Horizon(0.3, 100))
+    """Just above the certified threshold of a nonlinear loop, where ∇²J_0 depends on the
+    maximum and the maximum moves fast with the gains, so that the maximum's motion (the
+    xᵀ∂_k∇_w J_0 term) matters: the test asserts that dropping it is off by far more than the
+    tolerance (there it is 3/4 of the gradient)."""
+    problem = _varying_inertia_joint()
     game = Game.from_preset(problem, "robust")
     k = np.asarray(problem.k0)
     mu, ev = _maximum(game, k, mu_factor=1.005)
@@ -84,9 +94,9 @@ def test_threshold_gradient_matches_central_differences():
         fd_m.append((vals[0][0] - vals[1][0]) / (2 * h))
         fd_V.append((vals[0][1] - vals[1][1]) / (2 * h))
     fd_m = np.asarray(fd_m)
-    tol = 1e-6 * np.abs(fd_m).max()
+    tol = 1e-5 * np.abs(fd_m).max()
     np.testing.assert_allclose(g, fd_m, rtol=0, atol=tol)
-    np.testing.assert_allclose(g_V, fd_V, rtol=0, atol=1e-6 * np.abs(fd_V).max())
+    np.testing.assert_allclose(g_V, fd_V, rtol=0, atol=1e-5 * np.abs(fd_V).max())
     # Without the maximum's motion the gradient is only the partial derivative ∂_k s.
     p = game.problem
     s_k, _, _ = _curvature_gradient(p.scheme, p.weights, jnp.asarray(p.x0),

@@ -9,13 +9,15 @@ import math
 import numpy as np
 import pytest
 
-from helpers import joint_game
+from helpers import LINEAR_JOINT, joint_game
 from linear_joint import loop_matrices
 from minmaxpid.config import ConfigError, problem_from_dict
 from minmaxpid.constraints import PoleConstraints, feasible_gains
 from minmaxpid.synthesis import synthesize
 from minmaxpid.synthesis.linesearch import StepRejected
 from minmaxpid.synthesis.saddle import check_admissible
+
+pytestmark = LINEAR_JOINT
 
 MASS = 2.0  # helpers.joint_game's joint
 
@@ -113,3 +115,7 @@ def test_every_gain_set_a_synthesis_returns_meets_the_constraints():
     margins = synthesis_record(res, responses(res))["constraints"]["margins"]
     assert set(margins) == {"initial", "tuned", "mu_star"} and all(m["ok"] for m in margins.values())
     assert margins["tuned"]["decay"] == pytest.approx(decay_tuned, rel=1e-9)
+    # The curve's gain sets too (a constrained saddle point enforces the floor like the rest).
+    assert res.curve is not None and res.curve.points, res.initial.get("curve")
+    for point in res.curve.points:
+        assert closed_form(point.k)[0] >= 0.1 * (1 - 1e-6), (point.mu, point.active)

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import joint_game, run_main
+from helpers import LINEAR_JOINT, joint_game, run_main
 
 import minmaxpid.synthesis as synthesis_module
 from minmaxpid.config import ConfigError, load_problem, problem_from_dict
@@ -28,6 +28,8 @@ from minmaxpid.report.synthesis import responses, synthesis_record, write_tune
 from minmaxpid.synthesis import SynthesisOptions
 from minmaxpid.synthesis.curve import WITHIN, robustness_curve
 from minmaxpid.synthesis.selection import select_mu
+
+pytestmark = LINEAR_JOINT
 
 E = 0.005  # between the worst fault's energies at the curve's ends: an interior optimum
 

@@ -18,11 +18,13 @@ import itertools
 import numpy as np
 import pytest
 import scipy.optimize
-from helpers import joint_game
+from helpers import LINEAR_JOINT, joint_game
 
 from minmaxpid._jax import jax, jnp
 from minmaxpid.objective import objective
 from minmaxpid.synthesis import NewtonOptions, Nominal, tune_nominal
+
+pytestmark = LINEAR_JOINT
 
 TOL = 1e-9
 

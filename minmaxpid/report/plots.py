@@ -146,7 +146,8 @@ def plot_errors(traj: "Trajectory", path: str | os.PathLike, *,
     """Position errors q̂_j(t) = q_j(t) − q_dj, one row per joint (paper's Figure 5): the whole
     response on the left, and on the right a zoom on the settling band ±2 % of |q̂_j(0)| (the
     band of the summary's settling times) over the second half of the horizon, where a step of
-    the paper's size would otherwise hide it. Legends sit right of the panels.
+    the paper's size would otherwise hide it; its scale follows the main response, so an overlay
+    that strays further leaves the panel. Legends sit right of the panels.
 
     ``label``, ``overlay``: as for :func:`plot_positions`.
     """
@@ -171,7 +172,9 @@ def plot_errors(traj: "Trajectory", path: str | os.PathLike, *,
                 ax.plot(tr.t[keep], tr.q_hat[keep, j], label=name, **style)
             ax.set_ylabel(f"$\\hat q_{{{j + 1}}}$ ({units[j]})", fontsize=9.5)
         zoom = axes[j, 1]
-        late = np.concatenate([tr.q_hat[tr.t >= t_zoom, j] for _, tr, _ in lines])
+        # The zoom follows the main response (and the band); an overlay that strays further
+        # (the initial gains' slow integral action, say) leaves the panel rather than undo it.
+        late = traj.q_hat[traj.t >= t_zoom, j]
         reach = max(3.0 * band, float(np.abs(late).max()) if late.size else 0.0) or 1e-3
         zoom.set_ylim(-1.1 * reach, 1.1 * reach)
         zoom.set_xlim(t_zoom, traj.t[-1])

@@ -33,6 +33,13 @@ class ProgressPrinter:
             hi_text = "∞" if not math.isfinite(hi) else f"{hi:.6g}"
             self.say(f"μ trial {event['step'] + 1} ({event['kind']}): μ = {event['mu']:.6g}, "
                      f"bracket [{lo:.6g}, {hi_text}]")
+        elif event.get("event") == "trial result":
+            verdict = "feasible" if event["feasible"] else "infeasible"
+            self.say(f"μ trial {event['step'] + 1}: {verdict} ({event['status']}, "
+                     f"{event['iterations']} Newton iterations, {event['seconds']:.1f} s)")
+        elif event.get("event") == "trial skipped":
+            self.say(f"μ trial {event['step'] + 1}: μ = {event['mu']:.6g} infeasible without a "
+                     f"solve: {event['reason']}")
         elif event.get("event") == "newton":
             self.say(f"  Newton {event['iteration']:2d} at μ = {event['mu']:.6g}: J = "
                      f"{event['J']:.8g}, ‖∇J‖∞ = {event['grad_inf']:.3e}, α = "

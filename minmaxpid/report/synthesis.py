@@ -11,7 +11,7 @@ Files (:data:`TUNE_FILES`; those of the tuned gains only when the synthesis foun
                               history, initial gains, problem, timing (plain JSON, null for NaN)
     report.md                 the same in words and tables (:mod:`.synthesis_md`)
     trajectory_initial.csv    φ = 0 response with the initial gains (columns as ``simulate``)
-    trajectory_nominal.csv    φ = 0 response with the tuned gains
+    trajectory_tuned.csv      φ = 0 response with the tuned gains (fault-free)
     trajectory_worst.csv      worst case (x0 + δ*, φ*) with the tuned gains, plus the columns
                               phi_p1.., phi_v1..; φ_i acts on [t_i, t_{i+1}), so row N has nan
     positions.png, errors.png, torques.png, faults.png   the paper's Figures 4, 5, 6, 7
@@ -44,10 +44,10 @@ if TYPE_CHECKING:
 __all__ = ["TUNE_FILES", "check_verdicts", "response_metrics", "responses", "synthesis_record",
            "write_tune"]
 
-TUNE_FILES = ("result.json", "report.md", "trajectory_initial.csv", "trajectory_nominal.csv",
+TUNE_FILES = ("result.json", "report.md", "trajectory_initial.csv", "trajectory_tuned.csv",
               "trajectory_worst.csv", "positions.png", "errors.png", "torques.png", "faults.png",
               "curve.png")
-CSV = {"initial": "trajectory_initial.csv", "tuned": "trajectory_nominal.csv",
+CSV = {"initial": "trajectory_initial.csv", "tuned": "trajectory_tuned.csv",
        "worst": "trajectory_worst.csv"}
 LABELS = {"initial": "initial gains, φ = 0", "tuned": "tuned gains, φ = 0",
           "worst": "tuned gains, worst case (δ*, φ*)"}

@@ -53,7 +53,10 @@ CHECKS = (  # key, what it tests, criterion
 
 def _short(text: str, limit: int = 240) -> str:
     """A table cell: the first ``limit`` characters (the whole reason is in result.json)."""
-    return text if len(text) <= limit else text[:limit].rstrip() + " … (full text in result.json)"
+    if len(text) <= limit:
+        return text
+    cut = text.rfind(" ", 0, limit)  # at a word's end, not inside a number or a word
+    return text[:cut if cut > limit // 2 else limit].rstrip(" ;,") + " … (full text in result.json)"
 
 
 def fmt(value: Any, spec: str = ".6g") -> str:
@@ -134,8 +137,9 @@ def _result(r: Mapping[str, Any]) -> list[str]:
     sel = r.get("selection")
     if sel is None:
         what = "μ (certified upper end μ_u)"
+        lost = [t["mu"] for t in r["bisection"] if not t["feasible"] and t["kind"] != "bracket"]
         rows = [["μ where the bisection lost concavity (local, not a lower bound)",
-                 fmt(r["mu_lower"])]]
+                 fmt(r["mu_lower"]) if lost else "none (no bisection step lost concavity)"]]
     else:
         what = ("μ (named)" if sel["rule"] == "mu" else
                 f"μ (least bound J* + μE for E = {fmt(sel['fault_energy'], 'g')})")
@@ -143,12 +147,13 @@ def _result(r: Mapping[str, Any]) -> list[str]:
     lines += [md_table(["quantity", "value"], [
         [what, fmt(r["mu"])], ["γ = √μ", fmt(r["gamma"])], *rows,
         ["J* (game value at the saddle point)", fmt(r["J"])],
-        ["final saddle solve", f"{fmt(r['saddle_status'])}: {_short(fmt(r['saddle_reason']))}"]]),
+        ["final saddle solve", "none: no trial reached a saddle point" if r["saddle_status"] is None
+         else f"{r['saddle_status']}: {_short(fmt(r['saddle_reason']))}"]]),
         ""]
     lines += _selection(sel)
     lines += _mu_star(r.get("mu_star"), sel is not None)
     lines += _curve(r.get("curve"))
-    lines += _constraints(r.get("constraints"))
+    lines += _constraints(r.get("constraints"), r["problem"]["t_f"])
     if r["gains"] is None:
         return lines + ["No saddle point was found, so there are no tuned gains.", ""]
     g, g0 = r["gains"], r["initial"]["gains"]
@@ -222,11 +227,11 @@ def _bisection(r: Mapping[str, Any]) -> list[str]:
     def bracket(b):
         return f"[{fmt(b[0])}, {'∞' if b[1] is None else fmt(b[1])}]"
 
-    rows = [[t["step"], fmt(t["mu"], ".6g"), t["kind"], "yes" if t["feasible"] else "no",
+    rows = [[t["step"] + 1, fmt(t["mu"], ".6g"), t["kind"], "yes" if t["feasible"] else "no",
              t["status"], t["newton_iterations"], bracket(t["bracket"]),
              fmt(t["seconds"], ".3g"), _short(t["reason"])] for t in r["bisection"]]
     return ["## μ-bisection", "",
-            md_table(["step", "μ", "kind", "feasible", "status", "Newton its", "bracket after",
+            md_table(["trial", "μ", "kind", "feasible", "status", "Newton its", "bracket after",
                       "s", "reason"], rows), ""]
 
 
@@ -255,7 +260,10 @@ def _proposition1(r: Mapping[str, Any]) -> list[str]:
             md_table(["condition", "as printed", "verdict", "margin"], rows), "",
             f"Concavity threshold of the initial gains (this preset's weights): "
             f"{fmt(i['threshold'])}; last-stage feed-through bound σ_max([K_P F_p, K_D F_v])²‖R‖ "
-            f"= {fmt(i['feedthrough_bound'])} (neither bounds μ* of the game).", ""] + _descent(i)
+            f"= {fmt(i['feedthrough_bound'])}"
+            + (" (0: the measurement filter leaves a fault no direct path to the torque)"
+               if r["problem"].get("filter_time") else "")
+            + " (neither bounds μ* of the game).", ""] + _descent(i)
 
 
 def _mu_star(m: Mapping[str, Any] | None, selected: bool = False) -> list[str]:
@@ -308,20 +316,36 @@ def _curve(c: Mapping[str, Any] | None) -> list[str]:
             + [md_table(head, rows), ""])
 
 
-def _constraints(c: Mapping[str, Any] | None) -> list[str]:
-    """The pole constraints and each gain set's slowest decay and least damping."""
+SLOW = 10.0  # a pole is flagged when its time constant exceeds SLOW × the horizon t_f
+
+
+def _constraints(c: Mapping[str, Any] | None, t_f: float) -> list[str]:
+    """The pole constraints and each gain set's slowest decay and least damping; a pole whose
+    time constant is far beyond the horizon is flagged (the horizon cannot see it act)."""
     if not c:
         return []
-    rows = [[name, fmt(m["decay"], ".4g"), fmt(m["damping"], ".3g"), "yes" if m["ok"] else "no"]
+    active = bool(c.get("active"))
+    rows = [[name, fmt(m["decay"], ".4g"), fmt(m["damping"], ".3g")]
+            + ([("yes" if m["ok"] else "no")] if active else [])
             for name, m in c.get("margins", {}).items()]
-    if c.get("active"):
+    if active:
         head = (f"Pole constraints (every trial outside them refused): min_decay = "
                 f"{fmt(c['min_decay'], 'g')} 1/s, min_damping = {fmt(c['min_damping'], 'g')}. ")
     else:
         head = "No pole constraints (`[constraints]` min_decay, min_damping). "
-    return [head + "Poles of the loop linearised at the set-point:", "",
-            md_table(["gains", "slowest decay min −Re λ (1/s)", "least damping min ζ",
-                      "meets the constraints"], rows), ""]
+    lines = [head + "Poles of the loop linearised at the set-point:", "",
+             md_table(["gains", "slowest decay min −Re λ (1/s)", "least damping min ζ"]
+                      + (["meets the constraints"] if active else []), rows), ""]
+    for name, m in c.get("margins", {}).items():
+        decay = m["decay"]
+        if name != "initial" and decay is not None and 0 < decay and 1.0 / decay > SLOW * t_f:
+            lines += [f"**Slow pole**: the {name.replace('_', ' ')} gains' slowest pole decays "
+                      f"with a time constant of {fmt(1.0 / decay, '.3g')} s, "
+                      f"{fmt(1.0 / (decay * t_f), '.3g')} × the horizon t_f = {fmt(t_f, 'g')} s: "
+                      "the error it carries (typically the integral action of a joint whose K_I "
+                      "went to its floor) is not corrected within any time the game sees. "
+                      "`[constraints] min_decay` forbids it.", ""]
+    return lines
 
 
 def _descent(initial: Mapping[str, Any]) -> list[str]:

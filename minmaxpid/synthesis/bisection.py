@@ -340,6 +340,10 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
             lo = max(lo, mu)
         trials.append(Trial(mu, feasible, kind, res.status, res.iterations, res.reason,
                             (lo, hi), res.seconds))
+        if progress is not None:
+            progress({"event": "trial result", "step": len(trials) - 1, "mu": mu,
+                      "feasible": feasible, "status": res.status, "iterations": res.iterations,
+                      "seconds": res.seconds})
         return res
 
     mu = options.first_trial * mu_start
@@ -378,6 +382,9 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
             trials.append(Trial(mid, False, "bisection", "lost concavity", 0,
                                 f"no known gains start concave at this μ (lowest threshold of "
                                 f"the starts: {min(m for m, _ in pool):.6g})", (lo, hi), 0.0))
+            if progress is not None:
+                progress({"event": "trial skipped", "step": len(trials) - 1, "mu": mid,
+                          "reason": trials[-1].reason})
             continue
         m_warm = next(m for m, point in pool if point is warm)
         point = warm if m_warm < mid * (1.0 - 1e-6) else min(usable, key=lambda e: e[0])[1]

@@ -121,5 +121,9 @@ def descend_threshold(game: Game, k=None, *, max_iterations: int = 40,
         options={"maxiter": max_iterations, "ftol": 1e-5, "gtol": 1e-4})
     theta = res.x if res.fun <= f0 else theta0
     f = min(res.fun, f0)
+    message = str(res.message).strip()
+    if message.rstrip(":") == "ABNORMAL":  # SciPy's L-BFGS-B line search gave up, wordlessly
+        message = ("L-BFGS-B stopped: its line search found no decrease along the last "
+                   "direction (a local minimum or a kink of μ_c, e.g. a refused neighbour)")
     return ThresholdDescent(np.exp(theta), float(np.exp(f)), float(np.exp(f0)), len(cache),
-                            str(res.message))
+                            message)
