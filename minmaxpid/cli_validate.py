@@ -112,7 +112,11 @@ def _baselines(game, cfg, settings, files, gain_set_opts, nominal: bool, printer
     info = None
     if nominal:
         printer.say("nominal gains: min_k J(k, φ = 0, δ = 0) with the game's weights (Newton)")
-        nom = tune_nominal(game, progress=printer)
+        # The problem file's Newton tolerance, as the synthesis uses: the fault-free optimum is
+        # flat along a slow integral gain, and the default 1e-4 stops 1.6 % above it there.
+        from .synthesis import SynthesisOptions
+        nom = tune_nominal(game, SynthesisOptions.from_problem(game.problem).newton,
+                           progress=printer)
         info = {"status": nom.status, "reason": nom.reason, "J": nom.J,
                 "iterations": len(nom.history), "seconds": nom.seconds,
                 "gains": np.asarray(nom.k).tolist()}

@@ -1,6 +1,6 @@
 """The robustness–performance curve and the choice of the tuned point (issue 13, item 3): one
 real ``minmaxpid tune`` on a linear joint, with a fault energy budget, that must reach
-"converged".
+"converged"; its threshold descent and its validation (with the real nominal branch) run too.
 
 Checked: at least 6 points from just above μ* to within 1 % of the fault-free optimum (from
 tune_nominal, an independent Newton solve without the fault player); J* falls as μ rises and
@@ -52,10 +52,11 @@ N = 400
 
 [solver]
 newton_tol = 1e-7
-descent_iterations = 0
+descent_iterations = 2
 certify_iterations = 3
 curve_points = 6
 """
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -70,10 +71,16 @@ def run(tmp_path_factory):
         captured["result"] = real(*args, **kwargs)
         return captured["result"]
 
+    # The validation with its real nominal branch (tune_nominal, the fault-free optimum), on
+    # the packaged scenario file's first three scenarios and its [monte_carlo] table.
+    packaged = (ROOT / "minmaxpid" / "data" / "scenarios.toml").read_text()
+    heads = [i for i in range(len(packaged)) if packaged.startswith("[[scenario]]", i)]
+    scenarios = base / "scenarios.toml"
+    scenarios.write_text(packaged[:heads[3]] + packaged[packaged.index("[monte_carlo]"):])
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(synthesis_module, "synthesize", spy)
-        rc, stdout, stderr = run_main(["tune", config, "--fault-energy", E, "--no-validate",
-                                       "--out", base / "out"])
+        rc, stdout, stderr = run_main(["tune", config, "--fault-energy", E, "--samples", 2,
+                                       "--scenarios", scenarios, "--out", base / "out"])
     return rc, stdout, stderr, captured["result"], base
 
 
@@ -93,6 +100,22 @@ def test_the_tune_with_a_fault_energy_budget_converges(run):
     assert saved["problem"]["solver"]["fault_energy"] == E
     assert all(v is not False for v in saved["checks_pass"].values()), saved["checks_pass"]
     assert "tuned point (the least bound" in stderr
+    # The threshold descent ran (the real path, not a stand-in) and gave μ*'s other start.
+    descent = saved["initial"]["descent"]
+    assert descent is not None and descent["evaluations"] >= 2
+
+
+def test_the_validation_ran_its_real_nominal_branch(run):
+    rc, stdout, stderr, result, base = run
+    val = json.loads((base / "out" / "validation" / "validation.json").read_text())
+    nominal = val["nominal_tuning"]
+    assert nominal is not None and nominal["status"] == "converged", nominal
+    # The same fault-free optimum as the synthesis's own (the curve's end), from another start.
+    free = result.initial["fault_free"]
+    assert nominal["J"] == pytest.approx(free["J"], rel=1e-6)
+    assert nominal["J"] <= min(p.J_nominal for p in result.curve.points) * (1 + 1e-6)
+    assert "nominal gains: converged" in stderr
+    assert (base / "out" / "validation" / "validation.md").exists()
 
 
 def test_the_energy_rule_picks_the_least_bound(synthesis):
