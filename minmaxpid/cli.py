@@ -109,9 +109,10 @@ def build_parser() -> argparse.ArgumentParser:
     tune = sub.add_parser(
         "tune", help="tune the PID gains by the min-max synthesis (μ-bisection, Newton)",
         description="Load CONFIG, find the smallest L2-gain weight μ with a saddle point of the "
-                    "game and its gains, and write result.json, report.md, the nominal and "
-                    "worst-case trajectories and Figures 4-7 into DIR. Exit code 1 when the "
-                    "synthesis did not converge (the files say why).")
+                    "game and its gains (or, with --mu, --gamma or --fault-energy, the chosen "
+                    "point of the robustness–performance curve), and write result.json, "
+                    "report.md, the fault-free and worst-case trajectories and Figures 4-7 into "
+                    "DIR. Exit code 1 when the synthesis did not converge (the files say why).")
     tune.add_argument("config", metavar="CONFIG",
                       help="TOML problem file (e.g. examples/paper.toml)")
     out_flags(tune)
