@@ -204,6 +204,16 @@ def joint_game(preset: str = "robust"):
     return Game.from_preset(problem, preset)
 
 
+def first_scenarios(path, count: int = 3):
+    """A copy of the packaged scenario file with its first ``count`` scenarios and its
+    [monte_carlo] table at ``path`` (the CLI tests' validations: the wiring is what they test,
+    each scenario costs four simulations, tests/test_scenarios.py covers the whole file)."""
+    packaged = (EXAMPLES.parent / "minmaxpid" / "data" / "scenarios.toml").read_text()
+    heads = [i for i in range(len(packaged)) if packaged.startswith("[[scenario]]", i)]
+    path.write_text(packaged[:heads[count]] + packaged[packaged.index("[monte_carlo]"):])
+    return path
+
+
 def run_main(argv) -> tuple[int, str, str]:
     """The CLI's ``main`` on ``argv`` (any objects, str()-ed): (exit code, stdout, stderr)."""
     from minmaxpid.cli import main

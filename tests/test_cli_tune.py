@@ -16,7 +16,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from helpers import run_main
+from helpers import first_scenarios, run_main
 
 import minmaxpid.cli_common as cli_common
 import minmaxpid.synthesis as synthesis_module
@@ -74,10 +74,7 @@ def tuned(tmp_path_factory):
     # The validation on the packaged scenario file's first three scenarios (nominal and two
     # biases) and its [monte_carlo] table: the wiring is what is tested here, and each scenario
     # costs four simulations (tests/test_scenarios.py covers the whole file).
-    packaged = (ROOT / "minmaxpid" / "data" / "scenarios.toml").read_text()
-    heads = [i for i in range(len(packaged)) if packaged.startswith("[[scenario]]", i)]
-    scenarios = base / "scenarios.toml"
-    scenarios.write_text(packaged[:heads[3]] + packaged[packaged.index("[monte_carlo]"):])
+    scenarios = first_scenarios(base / "scenarios.toml")
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(synthesis_module, "synthesize", spy)
         mp.setattr(nominal_module, "tune_nominal", nominal)

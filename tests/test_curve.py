@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import LINEAR_JOINT, joint_game, run_main
+from helpers import LINEAR_JOINT, joint_game, first_scenarios, run_main
 
 import minmaxpid.synthesis as synthesis_module
 from minmaxpid.config import ConfigError, load_problem, problem_from_dict
@@ -56,7 +56,6 @@ descent_iterations = 2
 certify_iterations = 3
 curve_points = 6
 """
-ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -73,10 +72,7 @@ def run(tmp_path_factory):
 
     # The validation with its real nominal branch (tune_nominal, the fault-free optimum), on
     # the packaged scenario file's first three scenarios and its [monte_carlo] table.
-    packaged = (ROOT / "minmaxpid" / "data" / "scenarios.toml").read_text()
-    heads = [i for i in range(len(packaged)) if packaged.startswith("[[scenario]]", i)]
-    scenarios = base / "scenarios.toml"
-    scenarios.write_text(packaged[:heads[3]] + packaged[packaged.index("[monte_carlo]"):])
+    scenarios = first_scenarios(base / "scenarios.toml")
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(synthesis_module, "synthesize", spy)
         rc, stdout, stderr = run_main(["tune", config, "--fault-energy", E, "--samples", 2,
