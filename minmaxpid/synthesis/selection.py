@@ -29,11 +29,10 @@ import bisect
 import dataclasses
 import math
 
-import numpy as np
 import scipy.optimize
 
 from .._jax import jnp
-from .constrained import ConstrainedSaddle, constrained_saddle
+from .constrained import ConstrainedSaddle
 from .curve import Curve, CurvePoint, curve_point
 from .game import Game
 from .saddle import LM_FLOOR, NewtonOptions, Saddle, _Game
