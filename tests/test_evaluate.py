@@ -37,7 +37,14 @@ def test_monte_carlo_is_reproducible_under_a_fixed_seed(problem, gain_sets):
                      options=EvaluationOptions(monte_carlo_samples=6, seed=7, batch_size=16),
                      progress=events.append)
     again = run(problem, gain_sets, 6, 7)
-    other = run(problem, gain_sets, 6, 8)
+    # Another seed needs the draws only: the packaged set's fault-free scenario (each gain set's
+    # reference) and its [monte_carlo] table.
+    full = load_scenarios(None, faults=problem.faults, t_f=0.6)
+    draws = ScenarioSet(tuple(s for s in full.scenarios if s.fault_class == "nominal"),
+                        full.monte_carlo, full.source)
+    assert len(draws.scenarios) == 1
+    other = evaluate(problem, gain_sets, draws,
+                     options=EvaluationOptions(monte_carlo_samples=6, seed=8, batch_size=16))
     mc, mc2, mc3 = first.monte_carlo, again.monte_carlo, other.monte_carlo
     assert mc.samples == 6 and len(mc.metrics["initial"]) == 6
     for name in ("initial", "paper (99)"):

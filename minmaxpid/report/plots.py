@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import ScalarFormatter
+from matplotlib.ticker import FuncFormatter, ScalarFormatter
 
 from ..robots.base import PRISMATIC, REVOLUTE
 
@@ -69,7 +69,7 @@ def _joint_label(j: int, joint_types: Sequence[str] | None) -> str:
 
 def _figure(rows: int, cols: int = 1, title: str = "") -> tuple[Figure, np.ndarray]:
     fig = Figure(figsize=(_PANEL_SIZE[0] * (1.0 if cols == 1 else 0.8 * cols),
-                          0.9 + _PANEL_SIZE[1] * rows), dpi=DPI, layout="constrained")
+                          0.9 + _PANEL_SIZE[1] * rows), dpi=DPI)
     FigureCanvasAgg(fig)  # an explicit canvas: no pyplot, no global backend switch
     axes = np.atleast_2d(fig.subplots(rows, cols, sharex="col", squeeze=False))
     if title:
@@ -79,6 +79,34 @@ def _figure(rows: int, cols: int = 1, title: str = "") -> tuple[Figure, np.ndarr
         ax.tick_params(labelsize=8.5)
         ax.margins(x=0.0)
     return fig, axes
+
+
+# Margins in inches. A fixed layout, not matplotlib's constrained one: that engine and the
+# alignment of y-labels measure every tick label of every panel, several times per save, and
+# took 60 % of the time to write these figures (2.5 s for a 3 × 2 panel figure, 1 s without).
+# The left margin holds tick labels of up to seven characters and the y-label beside them.
+_LEFT, _RIGHT, _BOTTOM, _SUPTITLE, _PANEL_TITLE, _GAP_V, _GAP_H, _LABEL_X = (
+    0.85, 0.25, 0.5, 0.45, 0.3, 0.45, 0.95, 0.6)
+
+
+def _layout(fig: Figure, axes: np.ndarray, legend=None) -> None:
+    """Place the panels with fixed margins; ``legend``: a legend drawn right of its panel, for
+    which the right margin is widened by its measured width."""
+    width, height = fig.get_size_inches()
+    right = _RIGHT
+    if legend is not None:
+        box = legend.get_window_extent(fig.canvas.get_renderer())
+        right += box.width / fig.dpi + 0.1
+    rows, cols = axes.shape
+    top = 0.15 + (_SUPTITLE if fig.get_suptitle() else 0.0) \
+        + (_PANEL_TITLE if any(ax.get_title(loc="left") for ax in axes.flat) else 0.0)
+    panel_w = (width - _LEFT - right - _GAP_H * (cols - 1)) / cols
+    panel_h = (height - top - _BOTTOM - _GAP_V * (rows - 1)) / rows
+    fig.subplots_adjust(left=_LEFT / width, right=1.0 - right / width, bottom=_BOTTOM / height,
+                        top=1.0 - top / height, wspace=_GAP_H / panel_w,
+                        hspace=_GAP_V / panel_h)
+    for ax in axes.flat:  # y-labels aligned at a fixed distance, not by measuring tick labels
+        ax.yaxis.set_label_coords(-_LABEL_X / panel_w, 0.5)
 
 
 def _overlays(overlay: Mapping[str, "Trajectory"] | None,
@@ -93,13 +121,13 @@ def _overlays(overlay: Mapping[str, "Trajectory"] | None,
     return [(label, other, style) for (label, other), style in zip(items, _OVERLAY)]
 
 
-def _finish(fig: Figure, axes: np.ndarray, path: str | os.PathLike) -> Figure:
+def _finish(fig: Figure, axes: np.ndarray, path: str | os.PathLike, legend=None) -> Figure:
     for column in axes.T:
         visible = [ax for ax in column if ax.get_visible()]
         if visible:  # the lowest visible panel of each column carries the time axis
             visible[-1].xaxis.set_tick_params(labelbottom=True)
             visible[-1].set_xlabel("time t (s)", fontsize=9.5)
-    fig.align_ylabels()
+    _layout(fig, axes, legend)
     fig.savefig(os.fspath(path), dpi=DPI)
     return fig
 
@@ -133,10 +161,10 @@ def plot_positions(traj: "Trajectory", path: str | os.PathLike, *,
     return _finish(fig, axes, path)
 
 
-def _legend_outside(ax, **kwargs) -> None:
-    """The legend to the right of the panel, off the data."""
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8,
-              framealpha=0.9, **kwargs)
+def _legend_outside(ax, **kwargs):
+    """The legend to the right of the panel, off the data (pass it to :func:`_finish`)."""
+    return ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+                     fontsize=8, framealpha=0.9, **kwargs)
 
 
 def plot_errors(traj: "Trajectory", path: str | os.PathLike, *,
@@ -158,6 +186,7 @@ def plot_errors(traj: "Trajectory", path: str | os.PathLike, *,
     fig.set_size_inches(11.5, fig.get_figheight())
     q_hat = traj.q_hat
     t_zoom = traj.t[0] + 0.5 * (traj.t[-1] - traj.t[0])
+    legend = None
     for j in range(n):
         band = 0.02 * abs(q_hat[0, j])
         lines = [(name, other, style) for name, other, style in others]
@@ -183,8 +212,8 @@ def plot_errors(traj: "Trajectory", path: str | os.PathLike, *,
         axes[j, 0].set_title(f"{_joint_label(j, joint_types)}: final error {q_hat[-1, j]:.3g} "
                              f"{units[j]}", fontsize=9.5, loc="left")
         if j == 0:
-            _legend_outside(zoom)
-    return _finish(fig, axes, path)
+            legend = _legend_outside(zoom)
+    return _finish(fig, axes, path, legend)
 
 
 def _clip_transient(ax, t: np.ndarray, values: Sequence[np.ndarray]) -> str:
@@ -218,13 +247,14 @@ def plot_torques(traj: "Trajectory", path: str | os.PathLike, *,
     fig, axes = _figure(n, title=title)
     if others or label:
         fig.set_size_inches(9.0, fig.get_figheight())
+    legend = None
     for j, ax in enumerate(axes[:, 0]):
         ax.axhline(0.0, color="0.3", linewidth=0.8)
         for name, other, style in others:
             ax.plot(other.t, other.tau[:, j], label=name, **style)
         ax.plot(traj.t, traj.tau[:, j], label=label, **_LINE)
         if (others or label) and j == 0:
-            _legend_outside(ax)
+            legend = _legend_outside(ax)
         force = joint_types is not None and joint_types[j] == PRISMATIC
         symbol = "F" if force else "\\tau"
         ax.set_ylabel(f"${symbol}_{{{j + 1}}}$ ({units[j]})", fontsize=9.5)
@@ -235,7 +265,7 @@ def plot_torques(traj: "Trajectory", path: str | os.PathLike, *,
         ax.set_title(f"{_joint_label(j, joint_types)}: peak |{'force' if force else 'torque'}| "
                      f"{abs(traj.tau[i, j]):.4g} {units[j]} at t = {traj.t[i]:.3g} s{clipped}",
                      fontsize=9.5, loc="left")
-    return _finish(fig, axes, path)
+    return _finish(fig, axes, path, legend)
 
 
 def plot_faults(traj: "Trajectory", path: str | os.PathLike, *, s_p: int | None = None,
@@ -284,6 +314,14 @@ def plot_faults(traj: "Trajectory", path: str | os.PathLike, *, s_p: int | None 
     return _finish(fig, axes, path)
 
 
+def _two_and_five(x: float, _pos) -> str:
+    """A minor tick's label on a log axis: only at 2·10ᵏ and 5·10ᵏ, so that labels never crowd."""
+    if x <= 0.0:
+        return ""
+    mantissa = x / 10.0 ** np.floor(np.log10(x) + 1e-9)
+    return f"{x:g}" if min(abs(mantissa - 2.0), abs(mantissa - 5.0)) < 1e-6 else ""
+
+
 def plot_curve(curve: Mapping, path: str | os.PathLike, *, title: str = "") -> Figure:
     """The robustness–performance curve: the L2 gain γ = √μ against the worst case J*, one dot
     per constrained saddle point (filled where the concavity wall binds; a star where a point
@@ -313,12 +351,13 @@ def plot_curve(curve: Mapping, path: str | os.PathLike, *, title: str = "") -> F
                    label=f"fault-free optimum J = {J_free:.4g}")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    for axis in (ax.xaxis, ax.yaxis):  # plain numbers, not 4×10⁰
+    for axis in (ax.xaxis, ax.yaxis):  # plain numbers, not 4×10⁰; minor ones at 2 and 5 only
         axis.set_major_formatter(ScalarFormatter())
-        axis.set_minor_formatter(ScalarFormatter())
+        axis.set_minor_formatter(FuncFormatter(_two_and_five))
     ax.margins(x=0.05, y=0.05)
     ax.set_xlabel("worst-case cost J* (game weights)", fontsize=9.5)
     ax.set_ylabel("L2 gain γ = √μ from faults", fontsize=9.5)
     ax.legend(fontsize=8.5, loc="upper right")
+    _layout(fig, axes)
     fig.savefig(os.fspath(path), dpi=DPI)
     return fig
