@@ -7,8 +7,9 @@
    (``jax.hessian`` of the whole J and a symmetric indefinite solve) at N = 100, 200, 400; the
    structured one also at 2000 and 4000. Ratio, and the growth exponent in N from a log–log fit.
    The dense step at N = 2000 is extrapolated from its measured exponent.
-2. Wall time of the full synthesis ``minmaxpid tune examples/paper.toml`` (robust preset):
-   cold (a fresh process: compilation included) and warm (the same call again in-process).
+2. Wall time of the full synthesis ``minmaxpid tune examples/paper.toml --no-validate`` (robust
+   preset): cold (a fresh process with an empty persistent compilation cache), from the cache
+   (a second fresh process) and warm (the same call again in-process).
 
 Times are medians of repeated warm calls unless marked cold; the machine's core count is printed.
 """
@@ -91,20 +92,29 @@ def _exponent(Ns, ts):
 
 
 def tune_timing():
+    """(cold, from the cache, warm in-process, result): the first a fresh process with an empty
+    persistent compilation cache, the second a fresh process that finds the first one's cache."""
+    import tempfile
+
     config = ROOT / "examples/paper.toml"
     out = ROOT / "runs/bench_tune"
-    t = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "minmaxpid", "tune", str(config), "--out",
-                           str(out)], capture_output=True, text=True)
-    cold = time.perf_counter() - t
-    if proc.returncode not in (0, 1):
-        print(proc.stderr[-2000:])
+    times = []
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "MINMAXPID_JAX_CACHE": cache}
+        for _ in range(2):
+            t = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-m", "minmaxpid", "tune", str(config),
+                                   "--out", str(out), "--force", "--no-validate"],
+                                  capture_output=True, text=True, env=env)
+            times.append(time.perf_counter() - t)
+            if proc.returncode not in (0, 1):
+                print(proc.stderr[-2000:])
     problem = load_problem(config)
     synthesize(problem)  # compile in this process
     t = time.perf_counter()
     res = synthesize(problem)
     warm = time.perf_counter() - t
-    return cold, warm, res
+    return times[0], times[1], warm, res
 
 
 def main():
@@ -131,9 +141,10 @@ def main():
               f"N = {N_big} with exponent {e_d:.2f}) {dense_2000:.1f} s, ratio "
               f"{dense_2000 / rows[2000][0]:.0f}")
     if not a.no_tune:
-        cold, warm, res = tune_timing()
-        print(f"minmaxpid tune examples/paper.toml: cold {cold:.1f} s (fresh process), warm "
-              f"{warm:.1f} s (same call again in-process); status {res.status}, "
+        cold, cached, warm, res = tune_timing()
+        print(f"minmaxpid tune examples/paper.toml --no-validate: cold {cold:.1f} s (fresh "
+              f"process, empty compilation cache), {cached:.1f} s (fresh process, the first "
+              f"one's cache), warm {warm:.1f} s (the call again in-process); status {res.status}, "
               f"mu* = {res.mu:.6g}, {len(res.trials)} trials, "
               f"{sum(t.iterations for t in res.trials)} Newton iterations")
 

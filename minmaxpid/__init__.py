@@ -19,10 +19,13 @@ The public API (everything else is internal):
   (the independent SciPy simulator) and the fault kinds in :mod:`minmaxpid.evaluation`;
 * trusting the result — :func:`validate` → :class:`Validation` (the L2-gain certificate per
   scenario, the worst case replayed, baselines), :class:`Certificate`, :func:`replay`,
-  :func:`tune_nominal` (the fault-free baseline gains).
+  :func:`tune_nominal` (the fault-free baseline gains);
+* speed — :func:`enable_compilation_cache` (compiled programs kept on disk for later runs; the
+  command line turns it on).
 """
 
 from . import _jax  # noqa: F401  (float64 before anything else)
+from ._jax import enable_compilation_cache
 from .config import ConfigError, load_problem
 from .derivatives import HyperDual, jacobian_hessian, lift, value_grad_hessian
 from .discretize import Trajectory, UnstableStepError, simulate
@@ -45,7 +48,8 @@ __all__ = [
     "Gains", "Game", "Horizon", "HyperDual", "LagrangianRobot", "NewtonOptions",
     "Nominal", "Planar2LinkRobot", "Problem", "Replay", "Robot", "Saddle", "Scenario", "SimulatorOptions",
     "SolverOptions", "Synthesis", "SynthesisOptions", "Task", "Trajectory", "UnstableStepError",
-    "Validation", "ValidationOptions", "Weights", "WorstCase", "concavity_threshold", "evaluate", "jacobian_hessian", "lift", "load_problem",
+    "Validation", "ValidationOptions", "Weights", "WorstCase", "concavity_threshold",
+    "enable_compilation_cache", "evaluate", "jacobian_hessian", "lift", "load_problem",
     "load_scenarios", "make_robot", "model_constants", "objective", "replay", "simulate",
     "simulate_scenarios", "solve_saddle", "synthesize", "tune_nominal", "validate",
     "value_grad_hessian",

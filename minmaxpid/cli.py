@@ -53,6 +53,7 @@ import argparse
 import sys
 from typing import Sequence
 
+from ._jax import enable_compilation_cache
 from .cli_common import (  # noqa: F401  (paper_config: used as cli.paper_config)
     PRESETS, _horizon_flags, _version, check_out, out_flags, paper_config)
 from .cli_evaluate import add_evaluate_parser
@@ -164,6 +165,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exit_.code if isinstance(exit_.code, int) else 2
     try:
         check_out(args)
+        enable_compilation_cache()  # a later run reuses this one's compiled programs
         return args.func(args)
     except (ValueError, TypeError, OSError) as err:
         # ConfigError, UnstableStepError, ScenarioError and GainSetError are ValueErrors;

@@ -14,6 +14,11 @@ os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0 "
                       "--xla_llvm_disable_expensive_passes=true "
                       "--xla_cpu_use_fusion_emitters=false")
 
+# No persistent compilation cache in the suite (the command line turns one on): every run
+# compiles afresh, as on CI, and nothing is written to the user's home. tests/test_cache.py
+# tests the cache in subprocesses of its own.
+os.environ["MINMAXPID_JAX_CACHE"] = "off"
+
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
