@@ -21,7 +21,8 @@ import pytest
 from hinf_reference import hinf_norm_hamiltonian, hinf_norm_sweep, is_hurwitz, pid_joint_ss
 from minmaxpid import FaultModel, Gains, Horizon, LagrangianRobot, Problem, Task, Weights
 from minmaxpid._jax import jax, jnp
-from minmaxpid.synthesis import concavity_threshold
+from minmaxpid.synthesis import Game, concavity_threshold
+from minmaxpid.synthesis.certified import certified_threshold
 
 # One joint (m in kg·m², gains in SI), Q on q̂, R on u; R = 1e-4 makes R^½ K_P = 1 comparable
 # with Q^½ = 1, so both outputs and the feed-through D shape the peak.
@@ -76,6 +77,21 @@ def test_threshold_approaches_hinf_norm_squared():
     # A finite-horizon gain is a lower bound of the infinite-horizon one; the discrete and the
     # continuous loop differ by O(τ) only, measured at ~1e-4 relative here.
     assert np.all(mus <= limit * (1.0 + 2e-3)), (mus, limit)
+
+
+def test_certified_threshold_is_the_hinf_norm_squared():
+    """μ_c(k) as the synthesis computes it (issue 13, item 1: the least μ whose maximiser's
+    problem has a concave maximum, found at the maximiser by continuation, not at φ = 0) against
+    the oracle directly, on the longest horizon: within the finite-horizon gap of ‖G‖²_∞ and
+    never above it by more than the discretisation's O(τ) (measured: 13.0982 against 13.1730,
+    a gap of 0.57 %). Without the initial-state player (P0 = None) the game's L2 gain is that of
+    the faults alone, as in the H∞ norm."""
+    p = linear_problem(HORIZONS[-1])
+    r = certified_threshold(Game(p, None, "custom"), p.k0)
+    assert r.converged, r.reason
+    limit = hinf_squared()
+    assert limit * (1.0 - 0.02) <= r.mu_c <= limit * (1.0 + 2e-3), (r.mu_c, limit)
+    assert r.mu_c == pytest.approx(thresholds()[-1], rel=1e-4)  # linear: the same at φ = 0
 
 
 def _threshold_with_held_faults(problem: Problem, P0: np.ndarray, hold: int) -> float:
