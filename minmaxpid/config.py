@@ -59,6 +59,7 @@ import tomllib
 from collections.abc import Mapping
 from typing import Any
 
+from .config_robot import RobotTables
 from .constraints import PoleConstraints
 from .discretize import QUADRATURES, SCHEMES
 from .evaluation.settings import EvaluationSettings
@@ -66,7 +67,6 @@ from .expressions import parse_number
 from .loop import FaultModel, Gains
 from .objective import Weights
 from .problem import Horizon, Problem, SolverOptions, Task
-from .robots import DHLink, dh_robot, make_robot, urdf_robot
 
 __all__ = ["ConfigError", "EvaluationSettings", "load_evaluation_settings", "load_problem",
            "parse_number", "problem_from_dict"]
@@ -94,18 +94,18 @@ _SCHEMA: dict[str, dict[str, Any]] = {
 _REQUIRED_TABLES = ("robot", "task", "gains")
 
 
-
 def _did_you_mean(word: str, choices) -> str:
     """' (did you mean 't_f'?)' for the closest valid name (difflib), or '' if none is close."""
     close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
     return f" (did you mean {close[0]!r}?)" if close else ""
+
 
 class ConfigError(ValueError):
     """A problem file (or dict) is invalid; the message names file, [table] key and value."""
 
 
 # ---------------------------------------------------------------------------- the builder
-class _Builder:
+class _Builder(RobotTables):
     """Reads one document; every error goes through :meth:`fail` so it is worded alike."""
 
     def __init__(self, data: Mapping[str, Any], source: str,
@@ -191,86 +191,6 @@ class _Builder:
             raise self.fail(where, str(err)) from None
 
     # -- tables -----------------------------------------------------------------------------
-    def robot(self):
-        given = [key for key in ("model", "urdf", "dh") if self.get("robot", key) is not None]
-        if len(given) != 1:
-            raise self.fail("[robot]", "needs exactly one of model (a built-in robot), urdf (a "
-                            "URDF file) or a [robot.dh] table" + (f", got {', '.join(given)}"
-                                                                 if given else ""))
-        extra = [k for k in ("name", "gravity") if self.get("robot", k) is not None]
-        if given == ["model"] and extra:
-            raise self.fail("[robot]", f"{extra[0]} applies to urdf and [robot.dh] robots only; "
-                            f"a built-in model sets its own")
-        if given == ["urdf"]:
-            return self.urdf_robot()
-        if given == ["dh"]:
-            return self.dh_robot()
-        model = self.get("robot", "model")
-        if not isinstance(model, str):
-            raise self.fail("[robot]", f"model must be a string naming the robot model, "
-                            f"got {model!r}")
-        # Build the default robot first, so an unknown model is blamed on [robot] and a bad
-        # parameter on [robot.parameters].
-        self.wrap("[robot] model:", make_robot, model, None)
-        params = self.get("robot", "parameters")
-        if params is None:
-            return make_robot(model, None)
-        if not isinstance(params, Mapping):
-            raise self.fail("[robot]", f"parameters must be a table, got {params!r}")
-        values = {key: self.number("[robot.parameters]", key, v) for key, v in params.items()}
-        return self.wrap("[robot.parameters]", make_robot, model, values)
-
-    def _gravity(self, where: str):
-        value = self.get("robot", "gravity")
-        if value is None:
-            return (0.0, 0.0, -9.81)
-        if not isinstance(value, list) or len(value) != 3:
-            raise self.fail(where, f"gravity must be a list of 3 numbers (m/s², base frame), "
-                            f"got {value!r}")
-        return tuple(self.numeric(where, "gravity", value))
-
-    def _name(self, where: str, default: str | None):
-        name = self.get("robot", "name")
-        if name is not None and (not isinstance(name, str) or not name):
-            raise self.fail(where, f"name must be a non-empty string, got {name!r}")
-        return default if name is None else name
-
-    def urdf_robot(self):
-        where = "[robot]"
-        urdf = self.get("robot", "urdf")
-        if not isinstance(urdf, str) or not urdf:
-            raise self.fail(where, f"urdf must be the path of a URDF file, got {urdf!r}")
-        if self.get("robot", "parameters") is not None:
-            raise self.fail(where, "parameters apply to built-in models; edit the URDF instead")
-        path = self.base_dir / urdf
-        if not path.is_file():
-            raise self.fail(where, f"urdf = {urdf!r}: file not found ({path})")
-        return self.wrap(f"{where} urdf = {urdf!r}:", urdf_robot, path,
-                         name=self._name(where, None), gravity=self._gravity(where))
-
-    def dh_robot(self):
-        where = "[robot.dh]"
-        table = self.get("robot", "dh")
-        if not isinstance(table, Mapping):
-            raise self.fail("[robot]", f"dh must be a table [robot.dh], got {table!r}")
-        unknown = [k for k in table if k not in ("convention", "links")]
-        if unknown:
-            raise self.fail(where, f"unknown key {unknown[0]!r}; valid keys: convention, links")
-        convention = table.get("convention", "standard")
-        rows = table.get("links")
-        if not isinstance(rows, list) or not rows or not all(isinstance(r, Mapping) for r in rows):
-            raise self.fail(where, "needs [[robot.dh.links]] tables, one per joint")
-        links = []
-        for i, row in enumerate(rows, start=1):
-            at = f"[[robot.dh.links]] {i}"
-            values = {k: (v if k in ("kind", "name") else self.numeric(at, k, v))
-                      for k, v in row.items()}
-            if isinstance(values.get("qlim"), list):
-                values["qlim"] = tuple(values["qlim"])
-            links.append(self.wrap(at, DHLink, **values))
-        return self.wrap(where, dh_robot, links, convention=convention,
-                         name=self._name(where, "dh_robot"), gravity=self._gravity(where))
-
     def task(self, n: int) -> Task:
         where = "[task]"
         q0 = self.vector(where, "q0", self.get("task", "q0"), n, "initial joint positions")
