@@ -28,8 +28,8 @@ def enable_compilation_cache(path: "str | os.PathLike | None" = None) -> "str | 
 
     A synthesis compiles dozens of programs (the sweeps, the derivatives, the threshold); a
     second process that finds them on disk skips XLA's compilation, though not the tracing
-    that finds out which program to load (bench/bench_xla_flags.py's pendulum: 61 s cold,
-    43 s from the cache, the same μ* and J* to the last bit). The command line calls this at
+    that finds out which program to load (the README's one-joint pendulum: 61 s cold, 43 s
+    from the cache, the same μ* and J* to the last bit). The command line calls this at
     start-up; from Python, call it once before the first synthesis.
 
     Args:
@@ -44,7 +44,7 @@ def enable_compilation_cache(path: "str | os.PathLike | None" = None) -> "str | 
     if own:
         return own
     setting = os.environ.get(CACHE_ENV, "").strip()
-    if path is None and setting.lower() in _OFF and setting:
+    if path is None and setting.lower() in _OFF:
         return None
     folder = os.fspath(path) if path is not None else (setting or _default_cache_dir())
     try:

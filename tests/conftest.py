@@ -7,9 +7,10 @@ import random
 # trade run-time speed for compile time: backend optimisation level 0 (tests/test_riccati.py,
 # 131 s -> 90 s), LLVM without its expensive passes and XLA:CPU without its fusion emitters
 # (the dense Newton check of tests/test_riccati.py 40-51 s -> 27-29 s, the bisection fixture of
-# tests/test_bisection.py 41 s -> 32 s). None of them turns fast math on; the tests' tolerances
-# (many at 1e-12) check that the results still agree with their references. Set before JAX starts, so
-# subprocesses of the CLI tests inherit them; a user's own XLA_FLAGS win.
+# tests/test_bisection.py 41 s -> 32 s). None of them turns fast math on, but they change the
+# last bits of results (bench/bench_xla_flags.py); the tests' tolerances (many at 1e-12) check
+# that the results still agree with their references. Set before JAX starts, so subprocesses of
+# the CLI tests inherit them; a user's own XLA_FLAGS win.
 os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0 "
                       "--xla_llvm_disable_expensive_passes=true "
                       "--xla_cpu_use_fusion_emitters=false")

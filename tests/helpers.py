@@ -12,6 +12,7 @@ import contextlib
 import functools
 import io
 import math
+import os
 
 import numpy as np
 import pytest
@@ -212,6 +213,15 @@ def first_scenarios(path, count: int = 3):
     heads = [i for i in range(len(packaged)) if packaged.startswith("[[scenario]]", i)]
     path.write_text(packaged[:heads[count]] + packaged[packaged.index("[monte_carlo]"):])
     return path
+
+
+def subprocess_env(**extra) -> dict:
+    """os.environ with this checkout first on PYTHONPATH (a subprocess imports the code under
+    test, not an installed copy), and ``extra`` over it."""
+    root = str(EXAMPLES.parent)
+    path = os.pathsep.join([root] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH")
+                                     else []))
+    return {**os.environ, "PYTHONPATH": path, **extra}
 
 
 def run_main(argv) -> tuple[int, str, str]:

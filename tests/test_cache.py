@@ -6,12 +6,10 @@ itself runs with ``MINMAXPID_JAX_CACHE=off``, tests/conftest.py)."""
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import subprocess_env
 
 SCRIPT = r"""
 import json, os, sys
@@ -25,11 +23,8 @@ print(json.dumps({"folder": folder, "value": float(value).hex(),
 
 
 def _run(env: dict) -> dict:
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(ROOT)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])),
-        **env}
-    proc = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True,
-                          text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-c", SCRIPT], env=subprocess_env(**env),
+                          capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout.strip().splitlines()[-1])
 

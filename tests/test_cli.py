@@ -3,13 +3,13 @@ correctly, and refuses bad input with exit code 2, a message and no files."""
 
 import csv
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import subprocess_env
 
 from minmaxpid.cli import main
 from minmaxpid.metrics import settling_times
@@ -136,8 +136,7 @@ def test_full_horizon_run_and_stdout(tmp_path, capsys):
 def test_python_dash_m(tmp_path):
     """The `python -m minmaxpid` entry point: a command that runs, and a refusal. (What simulate
     computes is tested in-process above; a subprocess would compile it all again, ~40 s.)"""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(ROOT)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+    env = subprocess_env()
     result = subprocess.run([sys.executable, "-m", "minmaxpid", "list", "presets"], cwd=ROOT,
                             env=env, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
