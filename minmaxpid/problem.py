@@ -86,7 +86,8 @@ class SolverOptions:
     """Tolerances of the synthesis (the paper's Section 6.1 values by default), and which point
     it reports: ``mu`` (a named L2-gain weight) or ``fault_energy`` (a fault energy budget E,
     the point of the smallest bound J* + μE), at most one; None = the bisection's
-    (:mod:`minmaxpid.synthesis.selection`)."""
+    (:mod:`minmaxpid.synthesis.selection`). ``coarse_N``: the grid of the robust synthesis's
+    searches (None = automatic, 0 = the problem's own; :mod:`minmaxpid.synthesis.grid`)."""
 
     newton_tol: float = 1e-4
     bisection_tol: float = 1e-3
@@ -97,6 +98,7 @@ class SolverOptions:
     curve_points: int = 8
     mu: float | None = None
     fault_energy: float | None = None
+    coarse_N: int | None = None
 
     def __post_init__(self):
         for name in ("newton_tol", "bisection_tol"):
@@ -114,6 +116,18 @@ class SolverOptions:
         if self.curve_points == 1:
             raise ValueError("curve_points must be 0 (no curve) or at least 2, got 1")
         check_selection(self.mu, self.fault_energy, self.certify_iterations, self.curve_points)
+        check_coarse_N(self.coarse_N)
+
+
+def check_coarse_N(coarse_N) -> None:
+    """None (the automatic grid, minmaxpid.synthesis.grid), 0 (none) or a step count ≥ 4; that
+    it divides N and lies below it is checked where N is known (``coarse_steps``)."""
+    if coarse_N is None:
+        return
+    if isinstance(coarse_N, bool) or not isinstance(coarse_N, (int, np.integer)) \
+            or (coarse_N != 0 and coarse_N < 4):
+        raise ValueError(f"coarse_N must be \"auto\", 0 (no coarse grid) or an integer number "
+                         f"of steps ≥ 4, got {coarse_N!r}")
 
 
 def check_selection(mu, fault_energy, certify_iterations: int, curve_points: int) -> None:

@@ -49,8 +49,9 @@ class ProgressPrinter:
             self.say(f"  descent evaluation {event['evaluation']:3d}: μ_c = "
                      + (f"{mu_c:.6g}" if mu_c is not None else "refused (unstable loop)"))
         elif event.get("event") == "smallest mu":
+            grid = f", on a coarse grid of N = {event['N']} steps" if event.get("coarse") else ""
             self.say(f"smallest certifiable μ: min over the gains of μ_c(k) at the maximiser "
-                     f"(up to {event['iterations']} L-BFGS-B iterations)")
+                     f"(up to {event['iterations']} L-BFGS-B iterations{grid})")
         elif event.get("event") == "mu_c":
             mu_c = event["mu_c"]
             self.say(f"  μ_c evaluation {event['evaluation']:3d}: "
@@ -60,6 +61,9 @@ class ProgressPrinter:
             self.say(f"μ* = {mu:.8g} (γ* = {math.sqrt(mu):.6g}; {event['status']}, "
                      f"{event['evaluations']} μ_c evaluations)" if math.isfinite(mu)
                      else f"μ* not found ({event['status']})")
+        elif event.get("event") == "refine mu":
+            self.say(f"μ* = {event['mu']:.8g} on the coarse grid; carried to N = {event['N']}: "
+                     "the coarse minimiser's μ_c there, then quasi-Newton steps")
         elif event.get("event") == "curve start":
             self.say(f"robustness–performance curve: constrained saddle points from just above "
                      f"μ* (at least {event['points']} points)")
@@ -83,8 +87,9 @@ class ProgressPrinter:
         elif event.get("event") == "descent":
             start = ("gains moved inside the pole constraints" if event.get("moved")
                      else "initial gains")
+            grid = f" (on a coarse grid of N = {event['N']} steps)" if event.get("coarse") else ""
             self.say(f"descending the concavity threshold over the gains from the {start}' "
-                     f"μ_c = {event['mu_c0']:.6g}")
+                     f"μ_c = {event['mu_c0']:.6g}{grid}")
         else:  # an event this printer does not know yet: its scalar fields
             fields = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}"
                                for k, v in event.items() if k != "event"

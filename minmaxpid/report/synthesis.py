@@ -146,6 +146,17 @@ def _descent(descent: Mapping[str, Any] | None, n: int) -> dict[str, Any] | None
     return out
 
 
+def _coarse(grid: Mapping[str, Any] | None, n: int) -> dict[str, Any] | None:
+    """The coarse grid of the searches (minmaxpid.synthesis.grid), or None when there was none."""
+    if grid is None:
+        return None
+    out = {**grid, "note": "the threshold descent and the search for mu* ran on N steps; mu* "
+                           "was then polished and certified on the problem's own grid"}
+    if "smallest_mu" in out:
+        out["smallest_mu"] = {**out["smallest_mu"], "gains": _gains(out["smallest_mu"]["gains"], n)}
+    return out
+
+
 def _smallest(synthesis: "Synthesis", n: int) -> dict[str, Any]:
     """μ* = min_k μ_c(k) with its gains and its proof (issue 13), or why it is absent."""
     sm, proof = synthesis.smallest, synthesis.certificate
@@ -209,7 +220,8 @@ def _problem(synthesis: "Synthesis", config: str | None) -> dict[str, Any]:
                        "descent_iterations": s.descent_iterations,
                        "certify_iterations": s.certify_iterations,
                        "curve_points": s.curve_points, "mu": s.mu,
-                       "fault_energy": s.fault_energy}}
+                       "fault_energy": s.fault_energy,
+                       "coarse_N": "auto" if s.coarse_N is None else s.coarse_N}}
 
 
 def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Trajectory"], *,
@@ -282,7 +294,8 @@ def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Traject
         "initial": {"gains": _gains(info["gains"], n), "threshold": info.get("threshold"),
                     "feedthrough_bound": info.get("feedthrough_bound"),
                     "proposition1": _proposition1(info["proposition1"]),
-                    "descent": _descent(info.get("descent"), n)},
+                    "descent": _descent(info.get("descent"), n),
+                    "coarse_grid": _coarse(info.get("coarse_grid"), n)},
         "responses": {name: response_metrics(traj, p.weights, p.quadrature, p.scheme)
                       for name, traj in trajectories.items()},
         "responses_note": "J here is tau sum(q_hat'Q q_hat + u'R u) over the response with the "

@@ -151,7 +151,7 @@ def _result(r: Mapping[str, Any]) -> list[str]:
          else f"{r['saddle_status']}: {_short(fmt(r['saddle_reason']))}"]]),
         ""]
     lines += _selection(sel)
-    lines += _mu_star(r.get("mu_star"), sel is not None)
+    lines += _mu_star(r.get("mu_star"), sel is not None, r["initial"].get("coarse_grid"))
     lines += _curve(r.get("curve"))
     lines += _constraints(r.get("constraints"), r["problem"]["t_f"])
     if r["gains"] is None:
@@ -266,7 +266,8 @@ def _proposition1(r: Mapping[str, Any]) -> list[str]:
             + " (neither bounds μ* of the game).", ""] + _descent(i)
 
 
-def _mu_star(m: Mapping[str, Any] | None, selected: bool = False) -> list[str]:
+def _mu_star(m: Mapping[str, Any] | None, selected: bool = False,
+             coarse: Mapping[str, Any] | None = None) -> list[str]:
     """The smallest certifiable μ, min over the gains of μ_c(k), with its proof."""
     if not m or m.get("mu") is None:
         why = "not computed" if not m else f"{m['status']}: {m['reason']}"
@@ -275,8 +276,14 @@ def _mu_star(m: Mapping[str, Any] | None, selected: bool = False) -> list[str]:
     gains = ", ".join(f"{key} = {fmt_vec(g[key], '.5g')}" for key in ("K_P", "K_D", "K_I"))
     lines = [f"**Smallest certifiable μ: μ* = {fmt(m['mu'])}** (γ* = {fmt(m['gamma'])}), the "
              f"least μ at which some gains make the fault player's problem concave at its "
-             f"maximum ({m['status']}; from μ_c = {fmt(m['mu_start'])} at the threshold descent's "
-             f"gains, {m['evaluations']} evaluations). Gains: {gains}; J* there = {fmt(m['J'])}. "
+             f"maximum ({m['status']}; "
+             + (f"from μ_c = {fmt(m['mu_start'])} at the threshold descent's gains, "
+                f"{m['evaluations']} evaluations" if not coarse or "smallest_mu" not in coarse else
+                f"searched on a coarse grid of N = {coarse['N']} steps, where it is "
+                f"{fmt(coarse['smallest_mu']['mu'])} ({coarse['smallest_mu']['evaluations']} "
+                f"evaluations), then polished and certified on this grid: μ_c = "
+                f"{fmt(m['mu_start'])} at the coarse minimiser, {m['evaluations']} evaluations")
+             + f"). Gains: {gains}; J* there = {fmt(m['J'])}. "
              + ("It is a local minimum over the gains" if m["status"] == "converged" else
                 "It is the best point the search found before its limit, not a proven local "
                 "minimum")
@@ -354,8 +361,12 @@ def _descent(initial: Mapping[str, Any]) -> list[str]:
         return []
     g = d.get("gains") or {}
     gains = ", ".join(f"{key} = {fmt_vec(g[key])}" for key in ("K_P", "K_D", "K_I") if key in g)
+    coarse = initial.get("coarse_grid")
+    grid = "" if not coarse else (
+        f" on a coarse grid of N = {coarse['N']} steps (their threshold on the problem's own "
+        f"grid: {fmt(d.get('threshold_on_N'))})")
     return [f"Before the first μ trial the gains descended the concavity threshold from "
-            f"{fmt(initial['threshold'])} to {fmt(d.get('threshold'))} "
+            f"{fmt(initial['threshold'])} to {fmt(d.get('threshold'))}{grid} "
             f"({fmt(d.get('evaluations'))} evaluations; {fmt(d.get('message'))})"
             f"{': ' + gains if gains else ''}; the "
             "bisection starts there.", ""]

@@ -38,6 +38,7 @@ from .._jax import jnp
 from . import riccati
 from .curve import robustness_curve
 from .game import Game
+from .grid import coarse_steps, on_grid, refine_smallest_mu
 from .initialise import descend_threshold
 from .nominal import tune_nominal
 from .proposition1 import check_proposition1
@@ -163,14 +164,25 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
     moved = not np.array_equal(k_start, game.problem.k0)  # by the pole constraints' phase
     if moved:
         mu_start = _threshold(game, game.zero_point(k_start), 1.0)
+    # The searches (descent, μ*) run on a coarser grid when the game allows one (.grid); the
+    # bisection, the curve and every reported number are on the problem's own.
+    N_c = None if game.preset == "paper" else coarse_steps(game, options.coarse_N, k_start)
+    search = game if N_c is None else on_grid(game, N_c)
+    if N_c is not None:
+        info["coarse_grid"] = {"N": N_c, "rule": "requested" if options.coarse_N else "automatic"}
     if options.descend:
         if progress is not None:
-            progress({"event": "descent", "mu_c0": mu_start, "moved": moved})
-        descent = descend_threshold(game, k_start, max_iterations=options.descent_iterations,
+            progress({"event": "descent", "mu_c0": mu_start, "moved": moved,
+                      "N": search.problem.horizon.N, "coarse": N_c is not None})
+        descent = descend_threshold(search, k_start, max_iterations=options.descent_iterations,
                                     progress=progress)
         k_start, mu_start = descent.k, descent.mu_c
         info["descent"] = {"gains": descent.k.tolist(), "threshold": descent.mu_c,
-                           "evaluations": descent.evaluations, "message": descent.message}
+                           "evaluations": descent.evaluations, "message": descent.message,
+                           "N": search.problem.horizon.N}
+        if N_c is not None:  # the bisection's pool needs the threshold on its own grid
+            mu_start = _threshold(game, game.zero_point(k_start), 1.0)
+            info["descent"]["threshold_on_N"] = mu_start
     smallest = proof = free = None
     # The paper preset reproduces the paper's algorithm (its bisection) and nothing more.
     if options.certify_iterations > 0 and game.preset != "paper":
@@ -178,11 +190,19 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
             progress({"event": "fault-free optimum"})
         free = _fault_free(game, options, k_start, info)
         if progress is not None:
-            progress({"event": "smallest mu", "iterations": options.certify_iterations})
+            progress({"event": "smallest mu", "iterations": options.certify_iterations,
+                      "N": search.problem.horizon.N, "coarse": N_c is not None})
         try:
-            smallest = smallest_mu(game, k_start, max_iterations=options.certify_iterations,
+            smallest = smallest_mu(search, k_start, max_iterations=options.certify_iterations,
                                    starts=() if free is None else (free.k,),
                                    progress=progress)
+            if N_c is not None:
+                info["coarse_grid"]["smallest_mu"] = {
+                    "mu": smallest.mu, "status": smallest.status, "reason": smallest.reason,
+                    "evaluations": smallest.evaluations, "gains": np.asarray(smallest.k).tolist()}
+                if progress is not None:
+                    progress({"event": "refine mu", "mu": smallest.mu, "N": game.problem.horizon.N})
+                smallest = refine_smallest_mu(game, smallest, progress=progress)
             if smallest.threshold is not None:
                 proof = certificate(game, smallest)
         except Exception as exc:  # noqa: BLE001 — μ* is reported beside the bisection, never fatal

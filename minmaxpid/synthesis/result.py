@@ -9,7 +9,7 @@ import dataclasses
 
 import numpy as np
 
-from ..problem import check_selection
+from ..problem import check_coarse_N, check_selection
 from .bounds import DEFAULT_CEILING, DEFAULT_FLOOR, gains_at_bounds
 from .bounds import status_line as _status_line
 from .curve import Curve
@@ -117,6 +117,7 @@ class SynthesisOptions:
     descent_iterations: int = 20
     certify_iterations: int = 5  # L-BFGS-B iterations of μ* = min_k μ_c(k); 0 = not computed
     curve_points: int = 8        # the robustness–performance curve (needs μ*); 0 = no curve
+    coarse_N: int | None = None  # the searches' grid (.grid): None = automatic, 0 = none
     mu: float | None = None            # a named μ: its constrained saddle point, no bisection
     fault_energy: float | None = None  # a budget E: the curve's point of least J* + μE
 
@@ -127,6 +128,7 @@ class SynthesisOptions:
         if isinstance(c, bool) or not isinstance(c, int) or c < 0 or c == 1:
             raise ValueError(f"curve_points must be 0 or an integer ≥ 2, got {c!r}")
         check_selection(self.mu, self.fault_energy, self.certify_iterations, c)
+        check_coarse_N(self.coarse_N)
 
     @property
     def selects(self) -> bool:
@@ -140,4 +142,5 @@ class SynthesisOptions:
                    s.bisection_tol, s.max_bisection_steps, descend=s.descent_iterations > 0,
                    descent_iterations=max(1, s.descent_iterations),
                    certify_iterations=s.certify_iterations, curve_points=s.curve_points,
+                   coarse_N=s.coarse_N,
                    mu=s.mu, fault_energy=s.fault_energy)

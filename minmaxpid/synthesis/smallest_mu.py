@@ -53,6 +53,8 @@ class SmallestMu:
         mu: μ* (the smallest μ_c found: certified at those gains), or inf.  k [n_k]: its gains.
         threshold: the :class:`~.certified.CertifiedThreshold` at k.  mu_start: μ_c at the start.
         evaluations: μ_c evaluations.  history: (evaluation, μ_c or None) per evaluation.
+        curvature: [n_k, n_k] L-BFGS-B's inverse-Hessian approximation of log μ_c in log k at
+            the end (None when it did not run); the fine grid's polish uses it (:mod:`.grid`).
     """
 
     status: str
@@ -63,6 +65,7 @@ class SmallestMu:
     mu_start: float
     evaluations: int
     history: tuple
+    curvature: np.ndarray | None = None
 
     @property
     def gamma(self) -> float:
@@ -154,7 +157,8 @@ def smallest_mu(game: Game, k=None, *, max_iterations: int = 30, rtol: float = 1
     what = "a local minimum" if res.success else "the best found, not a proven local minimum"
     return SmallestMu(status, f"L-BFGS-B: {res.message} after {res.nit} iterations; μ* = "
                       f"{r.mu_c:.8g} from μ_c = {mu_start:.8g} at the start ({what})",
-                      r.mu_c, r.k, r, mu_start, len(cache), tuple(history))
+                      r.mu_c, r.k, r, mu_start, len(cache), tuple(history),
+                      np.asarray(res.hess_inv.todense()))
 
 
 def certificate(game: Game, result: SmallestMu, eps: float = 1e-3) -> dict:
