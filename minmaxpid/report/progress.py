@@ -31,9 +31,8 @@ class ProgressPrinter:
         if event.get("event") == "trial":
             lo, hi = event["bracket"]
             hi_text = "∞" if not math.isfinite(hi) else f"{hi:.6g}"
-            grid = f", N = {event['N']}" if event.get("N") else ""
-            self.say(f"μ trial {event['step'] + 1} ({event['kind']}{grid}): μ = "
-                     f"{event['mu']:.6g}, bracket [{lo:.6g}, {hi_text}]")
+            self.say(f"μ trial {event['step'] + 1} ({event['kind']}): μ = {event['mu']:.6g}, "
+                     f"bracket [{lo:.6g}, {hi_text}]")
         elif event.get("event") == "trial result":
             verdict = "feasible" if event["feasible"] else "infeasible"
             self.say(f"μ trial {event['step'] + 1}: {verdict} ({event['status']}, "

@@ -288,8 +288,7 @@ def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Traject
         "worst_case": worst,
         "bisection": [{"step": i, "mu": t.mu, "feasible": t.feasible, "kind": t.kind,
                        "status": t.status, "newton_iterations": t.iterations, "reason": t.reason,
-                       "bracket": [_finite_or_none(b) for b in t.bracket], "seconds": t.seconds,
-                       "N": t.N}
+                       "bracket": [_finite_or_none(b) for b in t.bracket], "seconds": t.seconds}
                       for i, t in enumerate(synthesis.trials)],
         "newton_history": [] if s is None else [dataclasses.asdict(it) for it in s.history],
         "initial": {"gains": _gains(info["gains"], n), "threshold": info.get("threshold"),

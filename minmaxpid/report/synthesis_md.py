@@ -230,18 +230,9 @@ def _bisection(r: Mapping[str, Any]) -> list[str]:
     rows = [[t["step"] + 1, fmt(t["mu"], ".6g"), t["kind"], "yes" if t["feasible"] else "no",
              t["status"], t["newton_iterations"], bracket(t["bracket"]),
              fmt(t["seconds"], ".3g"), _short(t["reason"])] for t in r["bisection"]]
-    head = ["trial", "μ", "kind", "feasible", "status", "Newton its", "bracket after", "s",
-            "reason"]
-    N = r["problem"]["N"]
-    note = []
-    if any(t.get("N") not in (None, N) for t in r["bisection"]):  # a coarse grid's trials
-        for row, t in zip(rows, r["bisection"]):
-            row.insert(1, t.get("N") or N)
-        head.insert(1, "N")
-        note = [f"Trials on fewer than N = {N} steps ran on the coarse grid that brackets μ_u; "
-                "the last ones (kind \"problem grid\") solve it on the problem's own grid from "
-                "the coarse saddle point.", ""]
-    return ["## μ-bisection", ""] + note + [md_table(head, rows), ""]
+    return ["## μ-bisection", "",
+            md_table(["trial", "μ", "kind", "feasible", "status", "Newton its", "bracket after",
+                      "s", "reason"], rows), ""]
 
 
 def _newton(r: Mapping[str, Any]) -> list[str]:

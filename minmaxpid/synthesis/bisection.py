@@ -38,7 +38,7 @@ from .._jax import jnp
 from . import riccati
 from .curve import robustness_curve
 from .game import Game
-from .grid import coarse_steps, confirm_on_grid, on_grid, refine_smallest_mu
+from .grid import coarse_steps, on_grid, refine_smallest_mu
 from .initialise import descend_threshold
 from .nominal import tune_nominal
 from .proposition1 import check_proposition1
@@ -122,77 +122,6 @@ def _selected(game, smallest, proof, curve, options, progress, info, t0) -> Synt
                      time.perf_counter() - t0, smallest, proof, curve, sel)
 
 
-def _bisect(game: Game, start, mu_start: float, options: SynthesisOptions, progress,
-            trials: list) -> tuple[float, float, Saddle | None]:
-    """The bracket and the bisection on μ (module docstring) on the game's grid, from start
-    (k, δ, φ) whose concavity threshold is mu_start; appends to trials. Returns (μ_l, μ_u, the
-    saddle point at μ_u or None)."""
-    N = game.problem.horizon.N
-    lo, hi = 0.0, math.inf
-    best: Saddle | None = None
-
-    def run(mu, start, kind):
-        nonlocal lo, hi, best
-        if progress is not None:
-            progress({"event": "trial", "mu": mu, "kind": kind, "bracket": (lo, hi),
-                      "step": len(trials), "N": N})
-        res = solve_saddle(game, mu, start, options.newton, progress)
-        feasible = res.status in FEASIBLE
-        if feasible:
-            hi, best = mu, res
-        elif kind != "bracket":  # from a concave warm start: infeasible (locally)
-            lo = max(lo, mu)
-        trials.append(Trial(mu, feasible, kind, res.status, res.iterations, res.reason,
-                            (lo, hi), res.seconds, N))
-        if progress is not None:
-            progress({"event": "trial result", "step": len(trials) - 1, "mu": mu,
-                      "feasible": feasible, "status": res.status, "iterations": res.iterations,
-                      "seconds": res.seconds})
-        return res
-
-    mu = options.first_trial * mu_start
-    stuck = 0
-    for _ in range(options.max_doublings):
-        res = run(mu, start, "bracket")
-        if res.status in FEASIBLE:
-            break
-        # Doubling μ helps a maximiser that lost concavity; a minimiser that stalls (gains run
-        # to the stability boundary or to k → 0, docs/formulation.md §9) does not care: stop after 3.
-        stuck = 0 if res.status == "lost concavity" else stuck + 1
-        if stuck == 3:
-            break
-        mu *= 2.0
-    if best is None:
-        return lo, hi, None
-
-    # Starts known to be good: the threshold-descent point and every feasible saddle point,
-    # each with its own concavity threshold μ_c (the smallest μ it can start from).
-    pool = [(mu_start, start)]
-    for _ in range(options.max_bisection_steps):
-        if (hi - lo) <= options.bisection_tol * hi:
-            break
-        warm = (best.k, best.delta, best.phi)
-        if all(point is not warm for _, point in pool):
-            pool.append((_threshold(game, warm, best.mu), warm))
-        mid = 0.5 * (lo + hi)
-        # The latest saddle point if it starts concave (closest to the answer), else the start
-        # with the lowest threshold; with none below mid, no known gains are concave there.
-        usable = [(m, point) for m, point in pool if m < mid * (1.0 - 1e-6)]
-        if not usable:
-            lo = mid
-            trials.append(Trial(mid, False, "bisection", "lost concavity", 0,
-                                f"no known gains start concave at this μ (lowest threshold of "
-                                f"the starts: {min(m for m, _ in pool):.6g})", (lo, hi), 0.0, N))
-            if progress is not None:
-                progress({"event": "trial skipped", "step": len(trials) - 1, "mu": mid,
-                          "reason": trials[-1].reason})
-            continue
-        m_warm = next(m for m, point in pool if point is warm)
-        point = warm if m_warm < mid * (1.0 - 1e-6) else min(usable, key=lambda e: e[0])[1]
-        run(mid, point, "bisection" if point is warm else "restart")
-    return lo, hi, best
-
-
 def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None = None,
                progress: Callable[[dict], None] | None = None, *, game: Game | None = None
                ) -> Synthesis:
@@ -235,13 +164,12 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
     moved = not np.array_equal(k_start, game.problem.k0)  # by the pole constraints' phase
     if moved:
         mu_start = _threshold(game, game.zero_point(k_start), 1.0)
-    # The searches (descent, μ*, the bisection's bracket) run on a coarser grid when the game
-    # allows one (.grid); μ*, μ_u, the curve and every reported number are on the problem's own.
+    # The searches (descent, μ*) run on a coarser grid when the game allows one (.grid); the
+    # bisection, the curve and every reported number are on the problem's own.
     N_c = None if game.preset == "paper" else coarse_steps(game, options.coarse_N, k_start)
     search = game if N_c is None else on_grid(game, N_c)
     if N_c is not None:
         info["coarse_grid"] = {"N": N_c, "rule": "requested" if options.coarse_N else "automatic"}
-    mu_start_search = mu_start  # the start's threshold on the search grid (the bisection's pool)
     if options.descend:
         if progress is not None:
             progress({"event": "descent", "mu_c0": mu_start, "moved": moved,
@@ -249,15 +177,12 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         descent = descend_threshold(search, k_start, max_iterations=options.descent_iterations,
                                     progress=progress)
         k_start, mu_start = descent.k, descent.mu_c
-        mu_start_search = descent.mu_c
         info["descent"] = {"gains": descent.k.tolist(), "threshold": descent.mu_c,
                            "evaluations": descent.evaluations, "message": descent.message,
                            "N": search.problem.horizon.N}
-        if N_c is not None:
+        if N_c is not None:  # the bisection's pool needs the threshold on its own grid
             mu_start = _threshold(game, game.zero_point(k_start), 1.0)
             info["descent"]["threshold_on_N"] = mu_start
-    elif N_c is not None:
-        mu_start_search = _threshold(search, search.zero_point(k_start), 1.0)
     smallest = proof = free = None
     # The paper preset reproduces the paper's algorithm (its bisection) and nothing more.
     if options.certify_iterations > 0 and game.preset != "paper":
@@ -291,45 +216,83 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         curve = _curve(game, smallest, free, options, progress, info)
     if options.selects:
         return _selected(game, smallest, proof, curve, options, progress, info, t0)
-    # On the coarse grid the bisection's trials (dozens of Newton iterations each near the wall)
-    # are cheap; its μ_u is then confirmed on the problem's grid from its saddle point (.grid).
+    start = game.zero_point(k_start)
     trials: list[Trial] = []
-    lo, hi, best = _bisect(search, search.zero_point(k_start), mu_start_search, options,
-                           progress, trials)
-    grid = ""
-    if N_c is not None and best is not None:
-        closed_c = (hi - lo) <= options.bisection_tol * hi
-        confirmed = confirm_on_grid(game, best, options, progress, trials)
-        info["coarse_grid"]["bisection"] = {"mu_u": hi, "mu_l": lo, "closed": closed_c,
-                                            "confirmed": confirmed is not None}
-        if confirmed is None:  # not confirmed: the bisection again, on the problem's own grid
-            lo, hi, best = _bisect(game, game.zero_point(k_start), mu_start, options, progress,
-                                   trials)
-        else:
-            lo_f, hi, best = confirmed
-            grid = (f"; bracketed on a coarse grid of N = {N_c} steps to [{lo:.6g}, "
-                    f"{info['coarse_grid']['bisection']['mu_u']:.6g}], then solved on the "
-                    f"problem's grid of N = {game.problem.horizon.N} steps from the coarse "
-                    "saddle point" + ("" if lo_f is None else
-                                      f", whose lower end {lo_f:.6g} lost concavity there"))
-            if lo_f is not None:
-                lo = lo_f
+    lo, hi = 0.0, math.inf
+    best: Saddle | None = None
+
+    def run(mu, start, kind):
+        nonlocal lo, hi, best
+        if progress is not None:
+            progress({"event": "trial", "mu": mu, "kind": kind, "bracket": (lo, hi),
+                      "step": len(trials)})
+        res = solve_saddle(game, mu, start, options.newton, progress)
+        feasible = res.status in FEASIBLE
+        if feasible:
+            hi, best = mu, res
+        elif kind != "bracket":  # from a concave warm start: infeasible (locally)
+            lo = max(lo, mu)
+        trials.append(Trial(mu, feasible, kind, res.status, res.iterations, res.reason,
+                            (lo, hi), res.seconds))
+        if progress is not None:
+            progress({"event": "trial result", "step": len(trials) - 1, "mu": mu,
+                      "feasible": feasible, "status": res.status, "iterations": res.iterations,
+                      "seconds": res.seconds})
+        return res
+
+    mu = options.first_trial * mu_start
+    stuck = 0
+    for _ in range(options.max_doublings):
+        res = run(mu, start, "bracket")
+        if res.status in FEASIBLE:
+            break
+        # Doubling μ helps a maximiser that lost concavity; a minimiser that stalls (gains run
+        # to the stability boundary or to k → 0, docs/formulation.md §9) does not care: stop after 3.
+        stuck = 0 if res.status == "lost concavity" else stuck + 1
+        if stuck == 3:
+            break
+        mu *= 2.0
     if best is None:
-        return Synthesis("no feasible mu", f"no μ up to {trials[-1].mu:.4g} reached a saddle "
-                         f"point; last: {trials[-1].status}: {trials[-1].reason}", game.preset,
-                         game, None, None, lo, None, tuple(trials), info,
-                         time.perf_counter() - t0, smallest, proof, curve)
+        return Synthesis("no feasible mu", f"no μ up to {mu:.4g} reached a saddle point; last: "
+                         f"{trials[-1].status}: {trials[-1].reason}", game.preset, game, None, None,
+                         lo, None, tuple(trials), info, time.perf_counter() - t0, smallest, proof,
+                         curve)
+
+    # Starts known to be good: the threshold-descent point and every feasible saddle point,
+    # each with its own concavity threshold μ_c (the smallest μ it can start from).
+    pool = [(mu_start, start)]
+    for _ in range(options.max_bisection_steps):
+        if (hi - lo) <= options.bisection_tol * hi:
+            break
+        warm = (best.k, best.delta, best.phi)
+        if all(point is not warm for _, point in pool):
+            pool.append((_threshold(game, warm, best.mu), warm))
+        mid = 0.5 * (lo + hi)
+        # The latest saddle point if it starts concave (closest to the answer), else the start
+        # with the lowest threshold; with none below mid, no known gains are concave there.
+        usable = [(m, point) for m, point in pool if m < mid * (1.0 - 1e-6)]
+        if not usable:
+            lo = mid
+            trials.append(Trial(mid, False, "bisection", "lost concavity", 0,
+                                f"no known gains start concave at this μ (lowest threshold of "
+                                f"the starts: {min(m for m, _ in pool):.6g})", (lo, hi), 0.0))
+            if progress is not None:
+                progress({"event": "trial skipped", "step": len(trials) - 1, "mu": mid,
+                          "reason": trials[-1].reason})
+            continue
+        m_warm = next(m for m, point in pool if point is warm)
+        point = warm if m_warm < mid * (1.0 - 1e-6) else min(usable, key=lambda e: e[0])[1]
+        run(mid, point, "bisection" if point is warm else "restart")
     closed = (hi - lo) <= options.bisection_tol * hi
     if not closed:
         status, reason = "bracket not closed", (f"after {len(trials)} trials μ ∈ [{lo:.6g}, "
-                                                f"{hi:.6g}] (relative width {(hi - lo) / hi:.3g})"
-                                                f"{grid}")
+                                                f"{hi:.6g}] (relative width {(hi - lo) / hi:.3g})")
     elif best.status == "converged":
         status, reason = "converged", (
             f"μ_u = {hi:.6g} is the smallest μ tried whose saddle point lies inside the concavity "
             f"wall and passes every check; μ = {lo:.6g} lost concavity from a concave start, a "
             f"local statement, not a lower bound (relative width {(hi - lo) / hi:.3g} ≤ "
-            f"{options.bisection_tol:g}){grid}")
+            f"{options.bisection_tol:g})")
     else:
         status, reason = best.status, best.reason
     return Synthesis(status, reason, game.preset, game, hi, math.sqrt(hi), lo, best, tuple(trials),

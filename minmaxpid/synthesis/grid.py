@@ -4,7 +4,6 @@
     on_grid(game, N_c) -> Game                           the same game on N_c steps
     hold(phi, N) -> [N, n_phi]                           a coarse fault held on the fine grid
     refine_smallest_mu(game, coarse, ...) -> SmallestMu   μ* carried to the game's grid
-    confirm_on_grid(game, best, options, ...) -> (μ_l, μ_u, Saddle) | None   the bisection's μ_u
 
 Why. Every search of the robust synthesis (the threshold descent, μ* = min_k μ_c(k)) costs O(N)
 per Riccati sweep and takes dozens of evaluations, while the game it searches is consistent: a
@@ -32,14 +31,6 @@ Then quasi-Newton steps in θ = log k with the coarse L-BFGS-B's inverse-Hessian
 and the fine envelope-theorem gradient, each accepted by an Armijo test on log μ_c; they stop
 when the model's predicted decrease ½gᵀH⁻¹g falls to the accuracy of μ_c itself (rtol), which
 is what "converged" means on the fine grid.
-
-The bisection (:func:`confirm_on_grid`). Near the concavity wall each bisection trial is a saddle
-solve of dozens of Newton iterations from a restart, so the bracket is found on the coarse grid,
-and its μ_u is then solved on the problem's grid from the coarse saddle point, held: a few
-Newton iterations. Where the fine grid's wall lies higher, the trial is repeated at
-μ_u(1 + (2^j − 1)·tol), j = 1, 2, …, and the bracket between the last failure and the first
-success is bisected on the fine grid to the bisection's tolerance, every trial from the coarse
-saddle point. A failure on the fine grid is, like every failure of the bisection, local.
 """
 
 from __future__ import annotations
@@ -53,8 +44,6 @@ from ..discretize.stability import UnstableStepError, loop_eigenvalues
 from ..problem import Horizon
 from .certified import certified_threshold
 from .game import Game
-from .result import FEASIBLE, Trial
-from .saddle import solve_saddle
 from .smallest_mu import BOX, WARM, SmallestMu
 
 RATIOS = (8, 4, 2)
@@ -107,7 +96,6 @@ def hold(phi, N: int) -> np.ndarray:
     return np.repeat(phi, r, axis=0)
 
 
-RUNGS = 6            # confirmation trials above the coarse μ_u: up to (1 + 31·tol)μ_u
 COARSE_WARM = 1.02   # the fine grid's first μ, relative to the coarse μ*
 ARMIJO = 1e-4
 
@@ -190,54 +178,4 @@ def refine_smallest_mu(game: Game, coarse: SmallestMu, *, steps: int = 3, rtol: 
                       best.k, best, mu_start, len(history), tuple(history))
 
 
-def confirm_on_grid(game: Game, coarse_best, options, progress, trials: list):
-    """The coarse bisection's μ_u on the game's grid (see the module docstring).
-
-    Args:
-        game: the game on the problem's grid.  coarse_best: the coarse saddle point at μ_u.
-        options: :class:`~.result.SynthesisOptions`.  progress: per trial and Newton iteration.
-        trials: the bisection's list of :class:`~.result.Trial`, appended to.
-    Returns:
-        (μ_l or None when the first trial succeeded, μ_u, its :class:`~.saddle.Saddle`) on the
-        game's grid, or None when no rung reached a saddle point.
-    """
-    N = game.problem.horizon.N
-    tol = options.bisection_tol
-    start = (coarse_best.k, coarse_best.delta, hold(coarse_best.phi, N))
-    lo, hi, best = None, None, None
-
-    def run(mu):
-        if progress is not None:
-            progress({"event": "trial", "mu": mu, "kind": "problem grid",
-                      "bracket": (lo or 0.0, math.inf if hi is None else hi), "step": len(trials),
-                      "N": N})
-        res = solve_saddle(game, mu, start, options.newton, progress)
-        feasible = res.status in FEASIBLE
-        trials.append(Trial(mu, feasible, "problem grid", res.status, res.iterations, res.reason,
-                            (lo or 0.0, math.inf if hi is None else hi), res.seconds, N))
-        if progress is not None:
-            progress({"event": "trial result", "step": len(trials) - 1, "mu": mu,
-                      "feasible": feasible, "status": res.status, "iterations": res.iterations,
-                      "seconds": res.seconds})
-        return res, feasible
-
-    for j in range(RUNGS):
-        mu = coarse_best.mu * (1.0 + (2 ** j - 1) * tol)
-        res, feasible = run(mu)
-        if feasible:
-            hi, best = mu, res
-            break
-        lo = mu
-    if best is None:
-        return None
-    while lo is not None and hi - lo > tol * hi:
-        mid = 0.5 * (lo + hi)
-        res, feasible = run(mid)
-        if feasible:
-            hi, best = mid, res
-        else:
-            lo = mid
-    return lo, hi, best
-
-
-__all__ = ["coarse_steps", "confirm_on_grid", "hold", "on_grid", "refine_smallest_mu"]
+__all__ = ["coarse_steps", "hold", "on_grid", "refine_smallest_mu"]

@@ -36,7 +36,6 @@ class Trial:
     reason: str
     bracket: tuple[float, float]  # (μ_l, μ_u) after this trial
     seconds: float
-    N: int | None = None    # the grid it ran on (a coarse one: minmaxpid.synthesis.grid)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
