@@ -38,7 +38,7 @@ from .._jax import jnp
 from . import riccati
 from .curve import robustness_curve
 from .game import Game
-from .grid import coarse_steps, on_grid, refine_smallest_mu
+from .grid import COARSE_ITERATIONS, coarse_steps, on_grid, refine_smallest_mu
 from .initialise import descend_threshold
 from .nominal import tune_nominal
 from .proposition1 import check_proposition1
@@ -190,10 +190,13 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
             progress({"event": "fault-free optimum"})
         free = _fault_free(game, options, k_start, info)
         if progress is not None:
-            progress({"event": "smallest mu", "iterations": options.certify_iterations,
+            progress({"event": "smallest mu", "iterations": options.certify_iterations
+                      * (1 if N_c is None else COARSE_ITERATIONS),
                       "N": search.problem.horizon.N, "coarse": N_c is not None})
         try:
-            smallest = smallest_mu(search, k_start, max_iterations=options.certify_iterations,
+            # A coarse evaluation costs a fraction of a fine one: twice the iterations there.
+            iterations = options.certify_iterations * (1 if N_c is None else COARSE_ITERATIONS)
+            smallest = smallest_mu(search, k_start, max_iterations=iterations,
                                    starts=() if free is None else (free.k,),
                                    progress=progress)
             if N_c is not None:

@@ -12,23 +12,34 @@ step (docs/validation.md, "The threshold at φ = 0 and the fault grid"). So the 
 N_c = N/r steps and only their answer is carried to the problem's N, where μ* is polished and
 certified. Nothing is reported from the coarse grid without saying so.
 
+The bisection on μ stays on the problem's grid. Tried on the coarse grid with its μ_u confirmed
+on the fine one from the coarse saddle point, it gave μ_u = 1.71472 against 1.69567 (+1.1 %, the
+paper's experiment at N = 2000, N_c = 500): those gains sit on their coarse wall, which lies 1.2 %
+higher on the fine grid, and the fine grid's own μ_u needs gains that move along the wall — the
+dozens of Newton iterations per trial that the coarse grid was meant to save.
+
 Which grid. None below N = ``MIN_FINE``: a second grid costs a second compilation (tens of
 seconds), which a short grid's searches do not win back (measured on the paper's robot over
 t_f = 0.5 s: N = 400 with N_c = 200 took 231 s, against 180 s on the one grid). From there r is
 the largest of 8, 4, 2 that divides N, leaves N_c ≥ ``MIN_STEPS`` and keeps
 τ_c·ρ ≤ ``MAX_STEP_RHO``, ρ the largest |λ| of the loop linearised at the set-point at the start
-gains (the measurement filter's 1/T_f included). RK4's one-step error at τλ = −1 is 0.8 %; at
+gains (the measurement filter's 1/T_f included); RK4's one-step error at τλ = −1 is 1.9 %. At
 the paper's 5 ms filter this gives N_c = 500 of N = 2000 (τ_c = 4 ms, ρ = 200 1/s), where μ_c
-of the initial gains is 1.8 % below its N = 2000 value, against 19 % at N_c = 250 (τ_c·ρ = 1.6).
+of the initial gains (2.62625) is 1.8 % below its N = 2000 value (2.67331), against 19 % above
+it at N_c = 250 (3.18986, τ_c·ρ = 1.6).
 
 Carrying a point. The robust game holds each fault over its step, so a coarse fault held over
 r fine steps is the same signal of time (:func:`hold`); δ is the initial state's and carries
 over unchanged.
 
+The μ* search gets ``COARSE_ITERATIONS`` times the L-BFGS-B iterations of ``[solver]
+certify_iterations`` on the coarse grid, where an evaluation costs about a quarter.
+
 The polish (:func:`refine_smallest_mu`). At the coarse minimiser the fine μ_c is computed from
 the coarse maximum, held (μ_c grows with N: the fine grid's fault set contains the coarse one).
 Then quasi-Newton steps in θ = log k with the coarse L-BFGS-B's inverse-Hessian approximation
-and the fine envelope-theorem gradient, each accepted by an Armijo test on log μ_c; they stop
+and the fine envelope-theorem gradient, each at most ``MAX_STEP`` in log k and accepted by an
+Armijo test on log μ_c (backtracking twice by 4); they stop
 when the model's predicted decrease ½gᵀH⁻¹g falls to the accuracy of μ_c itself (rtol), which
 is what "converged" means on the fine grid.
 """
@@ -96,8 +107,10 @@ def hold(phi, N: int) -> np.ndarray:
     return np.repeat(phi, r, axis=0)
 
 
+COARSE_ITERATIONS = 2  # the coarse μ* search gets this many times [solver] certify_iterations
 COARSE_WARM = 1.02   # the fine grid's first μ, relative to the coarse μ*
 ARMIJO = 1e-4
+MAX_STEP = 0.2       # the polish's longest step in log k (a gain change of at most 22 %)
 
 
 def refine_smallest_mu(game: Game, coarse: SmallestMu, *, steps: int = 3, rtol: float = 1e-4,
@@ -162,15 +175,19 @@ def refine_smallest_mu(game: Game, coarse: SmallestMu, *, steps: int = 3, rtol: 
             break
         if step == steps:
             break
-        for alpha in (1.0, 0.25):
+        # A polish near the coarse minimiser: no gain moves by more than MAX_STEP in log k.
+        alpha0 = min(1.0, MAX_STEP / float(np.max(np.abs(d))))
+        for alpha in (alpha0, 0.25 * alpha0, 0.0625 * alpha0):
             trial = np.clip(theta + alpha * d, theta_c - BOX, theta_c + BOX)
             r = evaluate(np.exp(trial), best)
             if r is not None and math.log(r.mu_c) <= math.log(best.mu_c) - ARMIJO * alpha * decrease:
                 best = r
                 break
         else:
-            status, why = "converged", ("no decrease along the quasi-Newton direction (a local "
-                                        "minimum at the accuracy of μ_c)")
+            status, why = "max iterations", (
+                f"no decrease along the quasi-Newton direction (predicted relative decrease "
+                f"{0.5 * decrease:.2g} > rtol = {rtol:g}): the best point found, not a proven "
+                "local minimum")
             break
     return SmallestMu(status, f"on N = {N} from the coarse grid's μ* = {coarse.mu:.8g} (N = "
                       f"{coarse.threshold.phi.shape[0]}, {coarse.status}): μ* = {best.mu_c:.8g} "
