@@ -159,3 +159,21 @@ def test_no_lower_end_is_claimed_anywhere(result):
         if "lower bound" in line or "lower end" in line:
             assert any(w in line for w in ("not a lower bound", "no lower end", "not a proven",
                                            "local")), line
+
+
+def test_smallest_mu_is_never_above_the_bisections_mu():
+    """A short μ* search (3 descent, 2 L-BFGS-B iterations) stops above μ_u on the linear joint;
+    the bisection's saddle point is a concave maximum at its own gains, so their μ_c, at most
+    μ_u, becomes μ*, with its proof."""
+    game = small_game("robust")
+    res = synthesize(game.problem, game=game, options=SynthesisOptions(
+        descent_iterations=3, certify_iterations=2, curve_points=0))
+    sm, proof = res.smallest, res.certificate
+    assert "bisection's saddle-point gains" in sm.reason, sm.reason  # the case this test is for
+    assert sm.mu <= res.mu and sm.status == "max iterations"
+    np.testing.assert_array_equal(sm.k, res.saddle.k)
+    assert proof["concave"] and proof["mu"] == pytest.approx(sm.mu * (1.0 + proof["eps"]))
+    # Independent of the continuation: the threshold at μ*'s maximum (Riccati pivots) is below.
+    th = sm.threshold
+    assert concavity_threshold(game.problem, th.k, phi=th.phi, delta=th.delta, P0=game.P0,
+                               rtol=1e-6) < sm.mu

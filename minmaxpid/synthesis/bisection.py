@@ -45,6 +45,7 @@ from .proposition1 import check_proposition1
 from .result import FEASIBLE, Synthesis, SynthesisOptions, Trial
 from .saddle import Saddle, solve_saddle
 from .selection import Selection, select_energy, select_mu
+from .certified import certified_threshold
 from .smallest_mu import SmallestMu, certificate, smallest_mu
 from .threshold import threshold_at
 
@@ -98,6 +99,31 @@ def _curve(game: Game, smallest: SmallestMu, free, options: SynthesisOptions, pr
     except Exception as exc:  # noqa: BLE001 — the curve is reported beside the bisection
         info["curve"] = {"error": f"{type(exc).__name__}: {exc}"}
         return None
+
+
+def _from_the_saddle(game: Game, smallest: SmallestMu, proof, best: Saddle, progress):
+    """μ* from the bisection's gains when its μ_u lies below the search's μ*.
+
+    The saddle point at μ_u is a concave maximum at its own gains, so μ_c of those gains is at
+    most μ_u: a μ* above it is not the smallest μ these runs can certify (a local search from
+    the descent's point stopped early). μ_c is computed there from the saddle point's maximum;
+    never fatal (the search's μ* stays when it fails)."""
+    try:
+        th = certified_threshold(game, best.k, start=(best.delta, best.phi), mu_start=best.mu)
+    except Exception:  # noqa: BLE001
+        return smallest, proof
+    if th.status != "converged" or not th.mu_c < smallest.mu:
+        return smallest, proof
+    found = SmallestMu(
+        "max iterations",
+        f"μ* = {th.mu_c:.8g} at the bisection's saddle-point gains (μ_u = {best.mu:.6g}), below "
+        f"the search's {smallest.mu:.8g} ({smallest.status}: {smallest.reason}): the best point "
+        "found, not a proven local minimum", th.mu_c, np.asarray(th.k), th, smallest.mu_start,
+        smallest.evaluations + 1, smallest.history + ((len(smallest.history) + 1, th.mu_c),))
+    if progress is not None:
+        progress({"event": "smallest mu found", "mu": found.mu, "status": found.status,
+                  "evaluations": found.evaluations})
+    return found, certificate(game, found)
 
 
 def _selected(game, smallest, proof, curve, options, progress, info, t0) -> Synthesis:
@@ -298,5 +324,7 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
             f"{options.bisection_tol:g})")
     else:
         status, reason = best.status, best.reason
+    if smallest is not None and hi < smallest.mu:
+        smallest, proof = _from_the_saddle(game, smallest, proof, best, progress)
     return Synthesis(status, reason, game.preset, game, hi, math.sqrt(hi), lo, best, tuple(trials),
                      info, time.perf_counter() - t0, smallest, proof, curve)
