@@ -37,10 +37,10 @@ certify_iterations`` on the coarse grid, where an evaluation costs about a quart
 
 The polish (:func:`refine_smallest_mu`). At the coarse minimiser the fine μ_c is computed from
 the coarse maximum, held (μ_c grows with N: the fine grid's fault set contains the coarse one).
-Then quasi-Newton steps in θ = log k: H the coarse L-BFGS-B's inverse-Hessian approximation,
-BFGS-updated after each accepted step, g the fine envelope-theorem gradient, each step at most
-``MAX_STEP`` in log k and accepted by an Armijo test on log μ_c (backtracking twice by 4). They
-stop when the predicted decrease ½gᵀHg falls to the accuracy of μ_c itself (rtol), which
+Then quasi-Newton steps in θ = log k with the coarse L-BFGS-B's inverse-Hessian approximation
+and the fine envelope-theorem gradient, each at most ``MAX_STEP`` in log k and accepted by an
+Armijo test on log μ_c (backtracking twice by 4); they stop
+when the model's predicted decrease ½gᵀH⁻¹g falls to the accuracy of μ_c itself (rtol), which
 is what "converged" means on the fine grid.
 """
 
@@ -113,16 +113,6 @@ ARMIJO = 1e-4
 MAX_STEP = 0.2       # the polish's longest step in log k (a gain change of at most 22 %)
 
 
-def _bfgs(H, s, y):
-    """The BFGS update of an inverse Hessian H with the step s and the gradient change y (kept
-    when the curvature sᵀy is not positive)."""
-    sy = float(s @ y)
-    if not sy > 1e-12 * float(np.linalg.norm(s) * np.linalg.norm(y)):
-        return H
-    V = np.eye(s.size) - np.outer(s, y) / sy
-    return V @ H @ V.T + np.outer(s, s) / sy
-
-
 def refine_smallest_mu(game: Game, coarse: SmallestMu, *, steps: int = 3, rtol: float = 1e-4,
                        free=None, progress: Callable[[dict], None] | None = None) -> SmallestMu:
     """μ* on the game's own grid from the coarse grid's (see the module docstring).
@@ -191,8 +181,6 @@ def refine_smallest_mu(game: Game, coarse: SmallestMu, *, steps: int = 3, rtol: 
             trial = np.clip(theta + alpha * d, theta_c - BOX, theta_c + BOX)
             r = evaluate(np.exp(trial), best)
             if r is not None and math.log(r.mu_c) <= math.log(best.mu_c) - ARMIJO * alpha * decrease:
-                H = _bfgs(H, np.log(r.k) - theta,
-                          np.where(fixed, 0.0, r.gradient * r.k / r.mu_c) - g)
                 best = r
                 break
         else:
