@@ -177,3 +177,10 @@ def test_smallest_mu_is_never_above_the_bisections_mu():
     th = sm.threshold
     assert concavity_threshold(game.problem, th.k, phi=th.phi, delta=th.delta, P0=game.P0,
                                rtol=1e-6) < sm.mu
+
+    # Recomputed here by the continuation from the saddle point: μ* is not above the μ_c of the
+    # gains the bisection tuned.
+    from minmaxpid.synthesis.certified import certified_threshold
+    th_u = certified_threshold(game, res.saddle.k, start=(res.saddle.delta, res.saddle.phi),
+                               mu_start=res.mu)
+    assert sm.mu <= th_u.mu_c * (1.0 + 1e-9)

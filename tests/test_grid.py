@@ -42,6 +42,8 @@ def test_the_rule_picks_the_coarsest_grid_that_resolves_the_loop():
     for bad in (300, 2000, 3):  # not a divisor, N itself, too few steps
         with pytest.raises(ValueError, match=f"coarse_N .*got {bad}"):
             coarse_steps(g, bad)
+    with pytest.raises(ValueError, match="coarse_N = 100 is too coarse"):  # τ_c·200/s = 4
+        coarse_steps(g, 100)
 
 
 def test_hold_repeats_each_coarse_step():
@@ -66,6 +68,11 @@ def test_the_config_key_and_its_bad_values():
         assert "x.toml" in str(err.value) and repr(bad) in str(err.value)
     with pytest.raises(ValueError, match="coarse_N"):
         SynthesisOptions(coarse_N=-4)
+    # Against the horizon, when the file is read (before any compilation).
+    with pytest.raises(ConfigError, match=r"coarse_N must divide N = 1000 .*got 300") as err:
+        problem_from_dict({**data, "horizon": {"N": 1000}, "solver": {"coarse_N": 300}},
+                          source="x.toml")
+    assert "x.toml" in str(err.value) and "[solver]" in str(err.value)
 
 
 def test_mu_star_carried_from_a_coarse_grid_matches_the_fine_scan():
@@ -102,7 +109,7 @@ def test_synthesize_searches_on_the_coarse_grid_and_certifies_on_its_own():
     grid = res.initial["coarse_grid"]
     assert grid["N"] == N // 2 and grid["rule"] == "requested"
     assert res.initial["descent"]["N"] == N // 2
-    assert np.isfinite(res.initial["descent"]["threshold_on_N"])
+    assert np.isfinite(res.initial["descent"]["threshold_on_problem_grid"])
     assert np.isfinite(grid["smallest_mu"]["mu"])
     s = res.smallest
     assert s.threshold is not None and s.threshold.phi.shape[0] == N, s.reason

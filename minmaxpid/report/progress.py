@@ -87,9 +87,10 @@ class ProgressPrinter:
         elif event.get("event") == "descent":
             start = ("gains moved inside the pole constraints" if event.get("moved")
                      else "initial gains")
-            grid = f" (on a coarse grid of N = {event['N']} steps)" if event.get("coarse") else ""
-            self.say(f"descending the concavity threshold over the gains from the {start}' "
-                     f"μ_c = {event['mu_c0']:.6g}{grid}")
+            coarse = event.get("coarse")
+            grid = f" on a coarse grid of N = {event['N']} steps" if coarse else ""
+            self.say(f"descending the concavity threshold over the gains{grid} from the {start}' "
+                     f"μ_c = {event['mu_c0']:.6g}" + (" (on the problem's grid)" if coarse else ""))
         else:  # an event this printer does not know yet: its scalar fields
             fields = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}"
                                for k, v in event.items() if k != "event"

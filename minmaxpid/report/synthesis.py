@@ -150,8 +150,9 @@ def _coarse(grid: Mapping[str, Any] | None, n: int) -> dict[str, Any] | None:
     """The coarse grid of the searches (minmaxpid.synthesis.grid), or None when there was none."""
     if grid is None:
         return None
-    out = {**grid, "note": "the threshold descent and the search for mu* ran on N steps; mu* "
-                           "was then polished and certified on the problem's own grid"}
+    out = {**grid, "note": f"the threshold descent and the search for mu* ran on {grid['N']} "
+                           "steps; mu* was then polished and certified on the problem's own grid "
+                           "(its N in problem.N)"}
     if "smallest_mu" in out:
         out["smallest_mu"] = {**out["smallest_mu"], "gains": _gains(out["smallest_mu"]["gains"], n)}
     return out
@@ -173,8 +174,10 @@ def _smallest(synthesis: "Synthesis", n: int) -> dict[str, Any]:
             "fold_predicted": None if th is None else th.predicted,
             "mu_start": sm.mu_start, "evaluations": sm.evaluations,
             "local": "mu is certified (a concave maximum at (1 + eps) mu, see certificate); it is "
-                     "a local minimum over the gains from the threshold descent's point, and no "
-                     "lower end is proven",
+                     + ("a local minimum over the gains from the threshold descent's point"
+                        if sm.status == "converged" else
+                        "the best point the search found, not a proven local minimum")
+                     + ", and no lower end is proven",
             "certificate": proof}
 
 

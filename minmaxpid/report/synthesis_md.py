@@ -364,9 +364,10 @@ def _descent(initial: Mapping[str, Any]) -> list[str]:
     coarse = initial.get("coarse_grid")
     grid = "" if not coarse else (
         f" on a coarse grid of N = {coarse['N']} steps (their threshold on the problem's own "
-        f"grid: {fmt(d.get('threshold_on_N'))})")
+        f"grid: {fmt(d.get('threshold_on_problem_grid'))})")
     return [f"Before the first μ trial the gains descended the concavity threshold from "
-            f"{fmt(initial['threshold'])} to {fmt(d.get('threshold'))}{grid} "
+            f"{fmt(initial['threshold'])}{' (on the problem’s grid)' if coarse else ''} to "
+            f"{fmt(d.get('threshold'))}{grid} "
             f"({fmt(d.get('evaluations'))} evaluations; {fmt(d.get('message'))})"
             f"{': ' + gains if gains else ''}; the "
             "bisection starts there.", ""]

@@ -102,12 +102,12 @@ def _curve(game: Game, smallest: SmallestMu, free, options: SynthesisOptions, pr
 
 
 def _from_the_saddle(game: Game, smallest: SmallestMu, proof, best: Saddle, progress):
-    """μ* from the bisection's gains when its μ_u lies below the search's μ*.
+    """μ* from the bisection's gains when their μ_c lies below the search's μ*.
 
-    The saddle point at μ_u is a concave maximum at its own gains, so μ_c of those gains is at
-    most μ_u: a μ* above it is not the smallest μ these runs can certify (a local search from
-    the descent's point stopped early). μ_c is computed there from the saddle point's maximum;
-    never fatal (the search's μ* stays when it fails)."""
+    The saddle point at μ_u is a concave maximum at its own gains, so their μ_c is at most μ_u,
+    and it may lie below the search's μ* (a local search from the descent's point that stopped
+    early): then μ* is not the smallest μ this run certifies. μ_c is computed there from the
+    saddle point's maximum (one evaluation); never fatal (the search's μ* stays when it fails)."""
     try:
         th = certified_threshold(game, best.k, start=(best.delta, best.phi), mu_start=best.mu)
     except Exception:  # noqa: BLE001
@@ -169,6 +169,8 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         raise ValueError("mu and fault_energy choose a point of the robust preset's curve; the "
                          "paper preset reproduces the paper's bisection only")
     game.problem.check_stability()
+    if game.preset != "paper":  # an explicit coarse grid that cannot work, before any solve
+        coarse_steps(game, options.coarse_N)
     info = _initial_info(game)
     mu_c0 = _threshold(game, game.zero_point(), 1.0)
     info["threshold"] = mu_c0
@@ -208,7 +210,7 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
                            "N": search.problem.horizon.N}
         if N_c is not None:  # the bisection's pool needs the threshold on its own grid
             mu_start = _threshold(game, game.zero_point(k_start), 1.0)
-            info["descent"]["threshold_on_N"] = mu_start
+            info["descent"]["threshold_on_problem_grid"] = mu_start
     smallest = proof = free = None
     # The paper preset reproduces the paper's algorithm (its bisection) and nothing more.
     if options.certify_iterations > 0 and game.preset != "paper":
@@ -324,7 +326,7 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
             f"{options.bisection_tol:g})")
     else:
         status, reason = best.status, best.reason
-    if smallest is not None and hi < smallest.mu:
+    if smallest is not None:
         smallest, proof = _from_the_saddle(game, smallest, proof, best, progress)
     return Synthesis(status, reason, game.preset, game, hi, math.sqrt(hi), lo, best, tuple(trials),
                      info, time.perf_counter() - t0, smallest, proof, curve)

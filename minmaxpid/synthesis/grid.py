@@ -77,14 +77,19 @@ def coarse_steps(game: Game, requested: int | None = None, k=None) -> int | None
     N = p.horizon.N
     if requested == 0:
         return None
+    k = p.k0 if k is None else np.asarray(k, dtype=np.float64)
     if requested is not None:
         if not 4 <= requested < N or N % requested:
-            raise ValueError(f"coarse_N must be 0 (none) or divide N = {N} with 4 ≤ coarse_N < "
-                             f"N, got {requested!r}")
+            raise ValueError(f"[solver] coarse_N must divide N = {N} and be below it (or "
+                             f"\"auto\", or 0 for none), got {requested!r}")
+        try:  # an explicit grid skips the rule below, but not the loop's stability on it
+            on_grid(game, requested).problem.check_stability(k)
+        except UnstableStepError as exc:
+            raise ValueError(f"[solver] coarse_N = {requested} is too coarse for this loop: "
+                             f"{exc}") from None
         return int(requested)
     if N < MIN_FINE:
         return None
-    k = p.k0 if k is None else np.asarray(k, dtype=np.float64)
     rho = float(np.max(np.abs(loop_eigenvalues(p.loop, np.zeros(p.loop.n_x), k))))
     for r in RATIOS:
         if N % r == 0 and N // r >= MIN_STEPS and (p.horizon.t_f * r / N) * rho <= MAX_STEP_RHO:
