@@ -24,9 +24,9 @@ t_f = 0.5 s: N = 400 with N_c = 200 took 231 s, against 180 s on the one grid). 
 the largest of 8, 4, 2 that divides N, leaves N_c ≥ ``MIN_STEPS`` and keeps
 τ_c·ρ ≤ ``MAX_STEP_RHO``, ρ the largest |λ| of the loop linearised at the set-point at the start
 gains (the measurement filter's 1/T_f included); RK4's one-step error at τλ = −1 is 1.9 %. At
-the paper's 5 ms filter this gives N_c = 500 of N = 2000 (τ_c = 4 ms, ρ = 200 1/s), where μ_c
-of the initial gains (2.62625) is 1.8 % below its N = 2000 value (2.67331), against 19 % above
-it at N_c = 250 (3.18986, τ_c·ρ = 1.6).
+the paper's 5 ms filter this gives N_c = 500 of N = 2000 (τ_c = 4 ms, ρ = 200 1/s), where the
+certified μ_c of the initial gains (2.62625) is 1.8 % below its N = 2000 value (2.67331),
+against 19 % above it at N_c = 250 (3.18986, τ_c·ρ = 1.6).
 
 Carrying a point. The robust game holds each fault over its step, so a coarse fault held over
 r fine steps is the same signal of time (:func:`hold`); δ is the initial state's and carries
