@@ -242,11 +242,14 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         if progress is not None:
             progress({"event": "smallest mu found", "mu": smallest.mu, "status": smallest.status,
                       "evaluations": smallest.evaluations})
-    curve = None
-    if options.curve_points > 0 and smallest is not None and smallest.threshold is not None:
-        curve = _curve(game, smallest, free, options, progress, info)
-    if options.selects:
-        return _selected(game, smallest, proof, curve, options, progress, info, t0)
+
+    def curve_from(smallest):
+        if options.curve_points > 0 and smallest is not None and smallest.threshold is not None:
+            return _curve(game, smallest, free, options, progress, info)
+        return None
+
+    if options.selects:  # no bisection: the curve at once, from the search's μ*
+        return _selected(game, smallest, proof, curve_from(smallest), options, progress, info, t0)
     start = game.zero_point(k_start)
     trials: list[Trial] = []
     lo, hi = 0.0, math.inf
@@ -284,6 +287,7 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
             break
         mu *= 2.0
     if best is None:
+        curve = curve_from(smallest)
         return Synthesis("no feasible mu", f"no μ up to {mu:.4g} reached a saddle point; last: "
                          f"{trials[-1].status}: {trials[-1].reason}", game.preset, game, None, None,
                          lo, None, tuple(trials), info, time.perf_counter() - t0, smallest, proof,
@@ -326,7 +330,8 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
             f"{options.bisection_tol:g})")
     else:
         status, reason = best.status, best.reason
-    if smallest is not None:
+    if smallest is not None:  # before the curve, which starts just above μ*
         smallest, proof = _from_the_saddle(game, smallest, proof, best, progress)
+    curve = curve_from(smallest)
     return Synthesis(status, reason, game.preset, game, hi, math.sqrt(hi), lo, best, tuple(trials),
                      info, time.perf_counter() - t0, smallest, proof, curve)
