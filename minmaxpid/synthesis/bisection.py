@@ -36,6 +36,7 @@ import numpy as np
 from ..constraints import feasible_gains
 from .._jax import jnp
 from . import riccati
+from .certified import certified_threshold
 from .curve import robustness_curve
 from .game import Game
 from .grid import COARSE_ITERATIONS, coarse_steps, on_grid, refine_smallest_mu
@@ -45,7 +46,6 @@ from .proposition1 import check_proposition1
 from .result import FEASIBLE, Synthesis, SynthesisOptions, Trial
 from .saddle import Saddle, solve_saddle
 from .selection import Selection, select_energy, select_mu
-from .certified import certified_threshold
 from .smallest_mu import SmallestMu, certificate, smallest_mu
 from .threshold import threshold_at
 
