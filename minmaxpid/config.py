@@ -316,12 +316,10 @@ class _Builder(RobotTables):
         filter_time = self.number("[controller]", "filter_time",
                                   self.get("controller", "filter_time"))
         solver = self.solver()
-        if solver.coarse_N and (solver.coarse_N >= horizon.N or horizon.N % solver.coarse_N):
-            raise self.fail("[solver]", f"coarse_N must divide N = {horizon.N} and be below it "
-                            f"(or \"auto\", or 0 for none), got {solver.coarse_N!r}")
         constraints = self.constraints()
         self.settings = self.evaluation(n)
-        return self.wrap("[controller]" if filter_time else "", Problem, robot=robot, task=task, gains=gains, faults=faults,
+        where = "[solver]" if solver.coarse_N else "[controller]" if filter_time else ""
+        return self.wrap(where, Problem, robot=robot, task=task, gains=gains, faults=faults,
                          horizon=horizon, weights=weights, scheme_name=scheme, solver=solver,
                          quadrature=quadrature, filter_time=filter_time, constraints=constraints)
 

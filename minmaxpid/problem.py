@@ -189,6 +189,10 @@ class Problem:
             object.__setattr__(self, "weights", Weights.identity(n))
         if self.weights.Q.shape != (n, n):
             raise ValueError(f"Q and R must be {n}×{n}, got {self.weights.Q.shape}")
+        c, N = self.solver.coarse_N, self.horizon.N
+        if c and (c >= N or N % c):
+            raise ValueError(f"coarse_N must divide N = {N} and be below it (or \"auto\", or 0 "
+                             f"for none), got {c!r}")
         # Validates the scheme's name and the quadrature (and, through the loop, filter_time).
         make_scheme(self.scheme_name, self.loop, self.horizon.tau, self.quadrature)
 

@@ -73,6 +73,12 @@ def test_the_config_key_and_its_bad_values():
         problem_from_dict({**data, "horizon": {"N": 1000}, "solver": {"coarse_N": 300}},
                           source="x.toml")
     assert "x.toml" in str(err.value) and "[solver]" in str(err.value)
+    # The same for a problem built in Python, and the coarse game drops the key of its own.
+    g = _paper(1000)
+    with pytest.raises(ValueError, match="coarse_N must divide N = 1000 .*got 300"):
+        g.problem.replace(solver=dataclasses.replace(g.problem.solver, coarse_N=300))
+    fine = g.problem.replace(solver=dataclasses.replace(g.problem.solver, coarse_N=500))
+    assert on_grid(Game(fine, g.P0, g.preset), 500).problem.solver.coarse_N == 0
 
 
 def test_mu_star_carried_from_a_coarse_grid_matches_the_fine_scan():

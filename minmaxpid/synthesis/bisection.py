@@ -169,7 +169,7 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         raise ValueError("mu and fault_energy choose a point of the robust preset's curve; the "
                          "paper preset reproduces the paper's bisection only")
     game.problem.check_stability()
-    if game.preset != "paper":  # an explicit coarse grid that cannot work, before any solve
+    if game.preset != "paper" and options.coarse_N:  # an explicit grid that cannot work
         coarse_steps(game, options.coarse_N)
     info = _initial_info(game)
     mu_c0 = _threshold(game, game.zero_point(), 1.0)
@@ -217,13 +217,12 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         if progress is not None:
             progress({"event": "fault-free optimum"})
         free = _fault_free(game, options, k_start, info)
+        # A coarse evaluation costs a fraction of a fine one: twice the iterations there.
+        iterations = options.certify_iterations * (1 if N_c is None else COARSE_ITERATIONS)
         if progress is not None:
-            progress({"event": "smallest mu", "iterations": options.certify_iterations
-                      * (1 if N_c is None else COARSE_ITERATIONS),
+            progress({"event": "smallest mu", "iterations": iterations,
                       "N": search.problem.horizon.N, "coarse": N_c is not None})
         try:
-            # A coarse evaluation costs a fraction of a fine one: twice the iterations there.
-            iterations = options.certify_iterations * (1 if N_c is None else COARSE_ITERATIONS)
             smallest = smallest_mu(search, k_start, max_iterations=iterations,
                                    starts=() if free is None else (free.k,),
                                    progress=progress)

@@ -37,15 +37,16 @@ certify_iterations`` on the coarse grid, where an evaluation costs about a quart
 
 The polish (:func:`refine_smallest_mu`). At the coarse minimiser the fine μ_c is computed from
 the coarse maximum, held (μ_c grows with N: the fine grid's fault set contains the coarse one).
-Then quasi-Newton steps in θ = log k with the coarse L-BFGS-B's inverse-Hessian approximation
-and the fine envelope-theorem gradient, each at most ``MAX_STEP`` in log k and accepted by an
-Armijo test on log μ_c (backtracking twice by 4); they stop
-when the model's predicted decrease ½gᵀH⁻¹g falls to the accuracy of μ_c itself (rtol), which
+Then quasi-Newton steps in θ = log k: H the coarse L-BFGS-B's inverse-Hessian approximation
+(kept as it is: updating it was measured worse), g the fine envelope-theorem gradient, each step
+at most ``MAX_STEP`` in log k and accepted by an Armijo test on log μ_c (backtracking twice by
+4). They stop when the predicted decrease ½gᵀHg falls to the accuracy of μ_c itself (rtol), which
 is what "converged" means on the fine grid.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Callable
 
@@ -53,9 +54,8 @@ import numpy as np
 
 from ..discretize.stability import UnstableStepError, loop_eigenvalues
 from ..problem import Horizon
-from .certified import certified_threshold
 from .game import Game
-from .smallest_mu import BOX, WARM, SmallestMu
+from .smallest_mu import BOX, WARM, SmallestMu, warm_threshold
 
 RATIOS = (8, 4, 2)
 MIN_FINE = 1000       # no coarse grid below N = 1000
@@ -100,7 +100,8 @@ def coarse_steps(game: Game, requested: int | None = None, k=None) -> int | None
 def on_grid(game: Game, N: int) -> Game:
     """The game on N steps over the same t_f (same robot, weights, P0, preset)."""
     p = game.problem
-    return Game(p.replace(horizon=Horizon(p.horizon.t_f, int(N))), game.P0, game.preset)
+    return Game(p.replace(horizon=Horizon(p.horizon.t_f, int(N)),
+                          solver=dataclasses.replace(p.solver, coarse_N=0)), game.P0, game.preset)
 
 
 def hold(phi, N: int) -> np.ndarray:
@@ -138,27 +139,20 @@ def refine_smallest_mu(game: Game, coarse: SmallestMu, *, steps: int = 3, rtol: 
     history: list[tuple[int, float | None]] = []
     th0 = coarse.threshold
 
-    def evaluate(k, warm):
-        start = None if warm is None else (warm.delta, hold(warm.phi, N) if warm.phi.shape[0] != N
-                                           else warm.phi)
-        mu_start = None if warm is None else (COARSE_WARM if warm is th0 else WARM) * warm.mu_c
-        try:
-            r = certified_threshold(game, k, rtol=rtol, start=start, mu_start=mu_start)
-            if r.status != "converged" and warm is not None:
-                r = certified_threshold(game, k, rtol=rtol)
-        except (ValueError, UnstableStepError, FloatingPointError):
-            r = None
-        ok = r is not None and r.status == "converged" and r.gradient is not None
+    def evaluate(k, warm, factor=WARM):
+        r = warm_threshold(game, k, warm, rtol=rtol, factor=factor)
+        ok = r.status == "converged" and r.gradient is not None
         history.append((len(history) + 1, r.mu_c if ok else None))
         if progress is not None:
             progress({"event": "mu_c", "evaluation": len(history), "mu_c": history[-1][1],
-                      "status": "failed" if r is None else r.status, "N": N})
+                      "status": r.status, "N": N})
         return r if ok else None
 
     if th0 is None:
         return SmallestMu("failed", "the coarse grid found no certified threshold to carry over",
                           math.inf, np.asarray(coarse.k), None, math.inf, 0, ())
-    best = evaluate(np.asarray(th0.k), th0)
+    held = dataclasses.replace(th0, phi=hold(th0.phi, N))  # the coarse maximum on this grid
+    best = evaluate(np.asarray(th0.k), held, COARSE_WARM)
     if best is None:
         return SmallestMu("failed", f"the coarse minimiser has no certified threshold on N = {N} "
                           "steps", math.inf, np.asarray(th0.k), None, math.inf, len(history),

@@ -72,6 +72,22 @@ class SmallestMu:
         return math.sqrt(self.mu)
 
 
+def warm_threshold(game: Game, k, warm: CertifiedThreshold | None, *, rtol: float,
+                   factor: float = WARM) -> CertifiedThreshold:
+    """μ_c at k, the maximiser's branch started from warm's maximum at factor·(its μ_c) (a nearby
+    k's), and from cold when that fails (the warm start may be off the branch). A refusal (e.g.
+    no μ ≤ 1e12 concave at w = 0: a loop at its stability edge) is a "failed" result with why."""
+    try:
+        r = certified_threshold(game, k, rtol=rtol,
+                                start=None if warm is None else (warm.delta, warm.phi),
+                                mu_start=None if warm is None else factor * warm.mu_c)
+        if r.status != "converged" and warm is not None:
+            r = certified_threshold(game, k, rtol=rtol)
+    except (ValueError, UnstableStepError, FloatingPointError) as exc:
+        r = dataclasses.replace(_REFUSED_RESULT, k=np.asarray(k), reason=str(exc))
+    return r
+
+
 def smallest_mu(game: Game, k=None, *, max_iterations: int = 30, rtol: float = 1e-4,
                 free=None, starts=(), progress: Callable[[dict], None] | None = None
                 ) -> SmallestMu:
@@ -106,16 +122,7 @@ def smallest_mu(game: Game, k=None, *, max_iterations: int = 30, rtol: float = 1
         if key in cache:
             return cache[key]
         kk = np.exp(theta)
-        warm = last[-1] if last else None
-        try:
-            r = certified_threshold(game, kk, rtol=rtol,
-                                    start=None if warm is None else (warm.delta, warm.phi),
-                                    mu_start=None if warm is None else WARM * warm.mu_c)
-            if r.status != "converged" and warm is not None:  # the warm start may be off the branch
-                r = certified_threshold(game, kk, rtol=rtol)
-        except (ValueError, UnstableStepError, FloatingPointError) as exc:
-            # e.g. no μ ≤ 1e12 concave at w = 0 (a loop at its stability edge): refused, with why
-            r = dataclasses.replace(_REFUSED_RESULT, k=kk, reason=str(exc))
+        r = warm_threshold(game, kk, last[-1] if last else None, rtol=rtol)
         if r.status == "converged" and r.gradient is not None:
             out = (math.log(r.mu_c), r.gradient * kk / r.mu_c)  # d log μ_c / d log k
             last[:] = [r]
