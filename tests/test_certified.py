@@ -77,7 +77,11 @@ def test_smallest_mu_over_one_gain_matches_a_dense_scan():
     rc = smallest_mu(gc, np.r_[k0[0], grid[-1], k0[2]], free=[1], rtol=1e-7)
     assert rc.threshold is not None, rc.reason
     assert decay(rc.k[1]) >= floor  # the result meets the constraint
-    assert min(scan) <= rc.mu <= min(feasible) * (1.0 + 1e-6)
+    # L-BFGS-B ends "ABNORMAL" against the refused side of the floor: where it stops along
+    # the boundary moves with the last bits of the μ_c evaluations (measured 4·10⁻⁷ and
+    # 3·10⁻⁵ above the scan on one machine with and without the suite's XLA flags), so the
+    # bound is 10⁻⁴ — two orders below the grid's own spacing (1 % at the minimum).
+    assert min(scan) <= rc.mu <= min(feasible) * (1.0 + 1e-4)
 
 
 def test_bad_input_is_refused():

@@ -154,3 +154,21 @@ def test_bad_input_is_refused():
         constrained_saddle(game, 2.0, margin=0.5)
     with pytest.raises(ValueError, match="start gains"):
         constrained_saddle(game, 2.0, (k[:2], None, None))
+
+
+def test_stability_margin_is_the_routh_boundary_of_a_pid_joint():
+    """The constrained saddle's stability constraint on the linear joint m q̈ = u with PID:
+    the characteristic polynomial m s³ + K_D s² + K_P s + K_I (numpy.roots, an independent
+    oracle) and its Routh boundary K_P K_D = m K_I, where the margin changes sign."""
+    from minmaxpid.synthesis.constrained import stability_margin
+    g = joint_game()
+    p = g.problem
+    assert not p.loop.filtered
+    m = 2.0  # joint_game's mass
+    K_P, K_D = 100.0, 30.0
+    for K_I in (20.0, 800.0):
+        oracle = -max(np.roots([m, K_D, K_P, K_I]).real)
+        assert stability_margin(p, [K_P, K_D, K_I]) == pytest.approx(oracle, rel=1e-9)
+    edge = K_P * K_D / m
+    assert stability_margin(p, [K_P, K_D, edge * (1 - 1e-3)]) > 0.0
+    assert stability_margin(p, [K_P, K_D, edge * (1 + 1e-3)]) < 0.0

@@ -40,6 +40,7 @@ import numpy as np
 import scipy.optimize
 
 from .._jax import jax, jnp
+from ..discretize.stability import loop_eigenvalues
 from . import riccati
 from .certified import _mixed_derivative
 from .game import Game, game_objective
@@ -63,7 +64,8 @@ class ConstrainedSaddle:
         reason: one sentence.  mu: the L2-gain weight.  k [n_k], delta [n_x], phi [N, n_phi]:
             the saddle point.  J: V(k) = J at the maximum.  point_threshold: m(k).
         active: names of the active constraints ("concavity wall", "K_I1 floor" (the gain floor),
-            "min_decay", "min_damping").  multipliers: {name: λ} (≥ 0; in units of J per unit
+            "min_decay", "min_damping", "stability": the slowest pole of the loop linearised
+            at the initial state or the set-point on the imaginary axis, in 1/s).  multipliers: {name: λ} (≥ 0; in units of J per unit
             of each constraint's scaled value, log-gain derivatives).
         kkt: {"stationarity": ‖∇V − Σλ∇c‖∞ / ‖∇V‖∞ over the free gains, "complementarity",
             "wall": c(k)}.  method: "newton" (interior) or "slsqp".  evaluations: V evaluations.
@@ -107,6 +109,15 @@ def _curvature_gradient(scheme, weights, x_bar0, P0, k, delta, phi, v_delta, v_p
     def slope(e):
         return jax.jvp(grad_along, (e,), (1.0,))[1]
     return jax.jvp(slope, (0.0,), (1.0,))[1]
+
+
+def stability_margin(problem, k) -> float:
+    """min over the loop linearised at the initial state x̄0 and at the set-point of
+    −max Re λ (1/s): ≥ 0 where those linearisations are stable (the continuous-time part of
+    :func:`.saddle.check_admissible`; the scheme's step-size condition is far from binding)."""
+    k = np.asarray(k, dtype=np.float64)
+    return min(float(np.min(-np.real(loop_eigenvalues(problem.loop, x, k))))
+               for x in (np.asarray(problem.x0), np.zeros(problem.loop.n_x)))
 
 
 def threshold_gradient(game: Game, mu: float, pt, v):
@@ -244,6 +255,11 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
         if getattr(pc, name) > 0.0:
             pole_cons.append((name, lambda t, f=field, u=unit:
                               getattr(pc.margins(p.loop, np.exp(t)), f) / u))
+    # The loop's own stability is a constraint too: every trial gain set is refused beyond it
+    # (.saddle.check_admissible), and past the wall the best gains often sit on it (a lazy
+    # joint whose K_P·K_D barely exceeds m·K_I). Without it the KKT check saw no active
+    # constraint there, reported "not converged", and SLSQP could not slide along it.
+    pole_cons.append(("stability", lambda t: stability_margin(p, np.exp(t))))
 
     # The interior candidate: the unconstrained Newton saddle point from the start.
     newton = solve_saddle(game, mu, (k_init, d_init, f_init), options)
@@ -336,4 +352,4 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
                 lam, kkt)
 
 
-__all__ = ["ConstrainedSaddle", "constrained_saddle", "threshold_gradient"]
+__all__ = ["ConstrainedSaddle", "constrained_saddle", "stability_margin", "threshold_gradient"]
