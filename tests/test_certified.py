@@ -78,8 +78,8 @@ def test_smallest_mu_over_one_gain_matches_a_dense_scan():
     assert rc.threshold is not None, rc.reason
     assert decay(rc.k[1]) >= floor  # the result meets the constraint
     # L-BFGS-B ends "ABNORMAL" against the refused side of the floor: where it stops along
-    # the boundary moves with the last bits of the μ_c evaluations (measured 4·10⁻⁷ and
-    # 3·10⁻⁵ above the scan on one machine with and without the suite's XLA flags), so the
+    # the boundary moves with the last bits of the μ_c evaluations (within 10⁻⁶ of the scan
+    # with the suite's XLA flags, 3·10⁻⁵ above it without them, on one machine), so the
     # bound is 10⁻⁴ — two orders below the grid's own spacing (1 % at the minimum).
     assert min(scan) <= rc.mu <= min(feasible) * (1.0 + 1e-4)
 
