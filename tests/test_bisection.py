@@ -40,11 +40,15 @@ def test_bracket_closes_at_a_certified_upper_end(result):
 
 
 def test_bracket_invariant_over_the_trials(result):
-    for trial in result.trials:
+    for i, trial in enumerate(result.trials):
         lo, hi = trial.bracket
         assert lo <= hi
         if trial.feasible:
             assert trial.status in FEASIBLE and trial.mu >= result.mu
+        elif trial.kind == "blend":  # no verdict: the restart from the lowest threshold follows
+            after = result.trials[i + 1]
+            assert (after.kind, after.mu) == ("restart", trial.mu)
+            assert trial.bracket == result.trials[i - 1].bracket
         elif trial.kind != "bracket":
             assert trial.mu <= result.mu_lower
     his = [t.bracket[1] for t in result.trials]

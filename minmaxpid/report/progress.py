@@ -34,7 +34,9 @@ class ProgressPrinter:
             self.say(f"μ trial {event['step'] + 1} ({event['kind']}): μ = {event['mu']:.6g}, "
                      f"bracket [{lo:.6g}, {hi_text}]")
         elif event.get("event") == "trial result":
-            verdict = "feasible" if event["feasible"] else "infeasible"
+            verdict = "feasible" if event["feasible"] else (
+                "no saddle point from the blended start, restarting" if event.get("kind") == "blend"
+                else "infeasible")
             self.say(f"μ trial {event['step'] + 1}: {verdict} ({event['status']}, "
                      f"{event['iterations']} Newton iterations, {event['seconds']:.1f} s)")
         elif event.get("event") == "trial skipped":

@@ -15,8 +15,9 @@ trial is twice the threshold of the gains reached (so that Newton starts concave
 feasible.
 
 Steps. Each trial μ (the bisection midpoint) starts from the last feasible saddle point if
-that is concave at μ, else from the known start with the lowest concavity threshold μ_c (the
-threshold-descent point, or an earlier saddle point). A saddle point minimises J*(k), which does
+that is concave at μ, else from a blend of it with the known start of the lowest concavity
+threshold μ_c (the threshold-descent point, or an earlier saddle point), and when the solve
+from the blend finds no saddle point, from that start itself. A saddle point minimises J*(k), which does
 not see the concavity wall from inside (a wall direction with no forcing, e.g. the feed-through
 of high-frequency velocity faults, leaves J* finite up to it), so saddle points often sit just
 inside their own threshold and cannot warm-start a lower μ. A trial that loses concavity from a
@@ -54,6 +55,17 @@ def _threshold(game: Game, point, mu_ref: float) -> float:
     sw = riccati.sweep(p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(game.P0_array),
                        *(jnp.asarray(a) for a in point), jnp.asarray(mu_ref))
     return threshold_at(game, sw, mu_ref, rtol=1e-4)
+
+
+BLEND = 0.8  # the blended start's share of the last saddle point (in log k)
+
+
+def _blend(a, b, t: float):
+    """(k, δ, φ) a fraction t of the way from point a to point b: geometric in the gains (they
+    stay positive), linear in the maximum."""
+    k = np.exp((1.0 - t) * np.log(np.asarray(a[0])) + t * np.log(np.asarray(b[0])))
+    return (k, (1.0 - t) * np.asarray(a[1]) + t * np.asarray(b[1]),
+            (1.0 - t) * np.asarray(a[2]) + t * np.asarray(b[2]))
 
 
 def _initial_info(game: Game) -> dict:
@@ -263,13 +275,13 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         feasible = res.status in FEASIBLE
         if feasible:
             hi, best = mu, res
-        elif kind != "bracket":  # from a concave warm start: infeasible (locally)
+        elif kind not in ("bracket", "blend"):  # from a concave warm start: infeasible (locally)
             lo = max(lo, mu)
         trials.append(Trial(mu, feasible, kind, res.status, res.iterations, res.reason,
                             (lo, hi), res.seconds))
         if progress is not None:
             progress({"event": "trial result", "step": len(trials) - 1, "mu": mu,
-                      "feasible": feasible, "status": res.status, "iterations": res.iterations,
+                      "feasible": feasible, "kind": kind, "status": res.status, "iterations": res.iterations,
                       "seconds": res.seconds})
         return res
 
@@ -315,8 +327,18 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
                           "reason": trials[-1].reason})
             continue
         m_warm = next(m for m, point in pool if point is warm)
-        point = warm if m_warm < mid * (1.0 - 1e-6) else min(usable, key=lambda e: e[0])[1]
-        run(mid, point, "bisection" if point is warm else "restart")
+        if m_warm < mid * (1.0 - 1e-6):
+            run(mid, warm, "bisection")
+            continue
+        # The last saddle point sits just inside its own wall, above mid: the restart from the
+        # lowest-threshold start then spends 25–50 Newton iterations to come back near it
+        # (issue 13, item 5). First try a start on the way there (log-gain blend with the
+        # maximum scaled alike) that is concave at mid; only a solve from it that fails falls
+        # back to the restart, and its failure is not read as infeasibility.
+        low = min(usable, key=lambda e: e[0])[1]
+        if run(mid, _blend(low, warm, BLEND), "blend").status in FEASIBLE:
+            continue
+        run(mid, low, "restart")
     closed = (hi - lo) <= options.bisection_tol * hi
     if not closed:
         status, reason = "bracket not closed", (f"after {len(trials)} trials μ ∈ [{lo:.6g}, "

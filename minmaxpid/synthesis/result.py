@@ -29,8 +29,10 @@ class Trial:
 
     mu: float
     feasible: bool
-    kind: str               # "bracket", "bisection" (warm start) or "restart" (from the
-                            # start with the lowest threshold)
+    kind: str               # "bracket", "bisection" (warm start), "blend" (a start between
+                            # the lowest-threshold one and the last saddle point; its failure
+                            # leaves the bracket as it was) or "restart" (from the start with
+                            # the lowest threshold)
     status: str
     iterations: int
     reason: str
