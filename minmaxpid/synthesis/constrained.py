@@ -238,6 +238,13 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
     if k_init.shape != (p.loop.n_k,) or not np.all(np.isfinite(k_init)) or np.any(k_init <= 0):
         raise ValueError(f"start gains must be {p.loop.n_k} finite positive numbers, got {k_init!r}")
     ev = _Evaluator(game, mu, options, (jnp.asarray(d_init), jnp.asarray(f_init)))
+    if (np.any(np.asarray(d_init)) or np.any(np.asarray(f_init))) and ev(k_init) is None:
+        # The start's maximum belongs to another μ: near the wall it is large, and the ascent
+        # from it at a μ well above fails (on the paper's robot every curve point after the
+        # first "failed" so). The maximum at μ is then sought from w = 0, as μ_c's continuation
+        # starts.
+        d_init, f_init = np.zeros_like(np.asarray(d_init)), np.zeros_like(np.asarray(f_init))
+    ev.warm, ev.v = (jnp.asarray(d_init), jnp.asarray(f_init)), None
     k0 = np.asarray(p.k0)
     lo, hi = np.log(options.gain_floor * k0), np.log(options.gain_ceiling * k0)
     wall_at = 1.0 - margin
