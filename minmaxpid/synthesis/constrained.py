@@ -51,6 +51,9 @@ from .saddle import NewtonOptions, _Game, solve_saddle
 ACTIVE = 1e-4   # how far SLSQP may leave a constraint violated (relative)
 NEAR = 1e-2     # constraints this close to their bound are candidates for the KKT check
 KKT_TOL = 1e-3  # stationarity and complementarity residuals, relative to |V| (log k)
+STABLE = 1e-6   # the stability constraint's floor on −max Re λ (1/s): SLSQP may leave a
+                # constraint violated by ~1e-10, and a point on the boundary itself had its
+                # slowest pole at Re λ = +1e-9 (a "converged" curve point at N = 2000)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -266,7 +269,7 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
     # (.saddle.check_admissible), and past the wall the best gains often sit on it (a lazy
     # joint whose K_P·K_D barely exceeds m·K_I). Without it the KKT check saw no active
     # constraint there, reported "not converged", and SLSQP could not slide along it.
-    pole_cons.append(("stability", lambda t: stability_margin(p, np.exp(t))))
+    pole_cons.append(("stability", lambda t: stability_margin(p, np.exp(t)) - STABLE))
 
     # The interior candidate: the unconstrained Newton saddle point from the start.
     newton = solve_saddle(game, mu, (k_init, d_init, f_init), options)
