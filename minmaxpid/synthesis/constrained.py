@@ -21,8 +21,12 @@ where dw*/dk = −H⁻¹∂_k∇_w J gives the second term; ∇s by forward over
 over reverse mode, x by one O(N) solve with the Riccati factorisation at the maximum. Checked
 against central differences of m in tests/test_constrained.py.
 
+The loop's stability is a constraint too (``stability``: −max Re λ ≥ 10⁻⁶ 1/s for the loop
+linearised at x̄0 and at the set-point, :func:`stability_margin`): beyond the wall the best gains
+often sit on it.
+
 Method. First the unconstrained Newton saddle solve (:func:`.saddle.solve_saddle`) from the
-start: if it converges with the wall inactive (c ≥ 0), that is the answer (λ = 0). Otherwise
+start (its maximum replaced by w = 0 when the ascent from it fails at this μ): if it converges with the wall inactive (c ≥ 0), that is the answer (λ = 0). Otherwise
 SLSQP in θ = log k from the better of the two points, with these gradients; a trial whose
 maximiser loses concavity or whose gains are unstable is refused by a large merit, from which
 SLSQP's line search backs off. The KKT conditions are then checked independently of SLSQP
