@@ -160,7 +160,7 @@ def test_stability_margin_is_the_routh_boundary_of_a_pid_joint():
     """The constrained saddle's stability constraint on the linear joint m q̈ = u with PID:
     the characteristic polynomial m s³ + K_D s² + K_P s + K_I (numpy.roots, an independent
     oracle) and its Routh boundary K_P K_D = m K_I, where the margin changes sign."""
-    from minmaxpid.synthesis.constrained import stability_margin
+    from minmaxpid.discretize.stability import stability_margin
     g = joint_game()
     p = g.problem
     assert not p.loop.filtered

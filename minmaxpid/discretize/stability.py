@@ -57,6 +57,16 @@ def loop_eigenvalues(loop, x, k) -> np.ndarray:
     return np.linalg.eigvals(np.asarray(A))
 
 
+def stability_margin(problem, k) -> float:
+    """min over the loop linearised at the initial state x̄0 and at the set-point of
+    −max Re λ (1/s): ≥ 0 where those linearisations are stable (the continuous-time part of
+    :func:`check_step` at the points the synthesis checks; the scheme's step-size condition is
+    far from binding there)."""
+    k = np.asarray(k, dtype=np.float64)
+    return min(float(np.min(-np.real(loop_eigenvalues(problem.loop, x, k))))
+               for x in (np.asarray(problem.x0), np.zeros(problem.loop.n_x)))
+
+
 def max_stable_step(scheme_name: str, eigenvalues, tau_hi: float) -> float:
     """Largest τ ≤ tau_hi (by bisection) with every τλ inside the region (λ with Re λ < 0)."""
     lams = [lam for lam in np.atleast_1d(eigenvalues) if lam.real < 0.0]

@@ -17,10 +17,10 @@ feasible.
 Steps. Each trial μ (the bisection midpoint) starts from the last feasible saddle point if
 that is concave at μ, else from a blend of it with the known start of the lowest concavity
 threshold μ_c (the threshold-descent point, or an earlier saddle point), and when the solve
-from the blend finds no saddle point, from that start itself. A saddle point minimises J*(k), which does
-not see the concavity wall from inside (a wall direction with no forcing, e.g. the feed-through
-of high-frequency velocity faults, leaves J* finite up to it), so saddle points often sit just
-inside their own threshold and cannot warm-start a lower μ. A trial that loses concavity from a
+from the blend finds no saddle point, from that start itself. A saddle point minimises J*(k),
+which does not see the concavity wall from inside (a wall direction with no forcing, e.g. the
+feed-through of high-frequency velocity faults, leaves J* finite up to it), so saddle points
+often sit just inside their own threshold and cannot warm-start a lower μ. A trial that loses concavity from a
 concave start is infeasible, at once; a midpoint below every known start's threshold is
 infeasible too (no known gains start concave there). Both are local statements. Stop at
 (μ_u − μ_l)/μ_u ≤ bisection_tol; report the feasible upper end μ_u, never an untested midpoint.
@@ -281,8 +281,8 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
                             (lo, hi), res.seconds))
         if progress is not None:
             progress({"event": "trial result", "step": len(trials) - 1, "mu": mu,
-                      "feasible": feasible, "kind": kind, "status": res.status, "iterations": res.iterations,
-                      "seconds": res.seconds})
+                      "feasible": feasible, "kind": kind, "status": res.status,
+                      "iterations": res.iterations, "seconds": res.seconds})
         return res
 
     mu = options.first_trial * mu_start

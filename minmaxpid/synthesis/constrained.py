@@ -26,7 +26,8 @@ linearised at x̄0 and at the set-point, :func:`stability_margin`): beyond the w
 often sit on it.
 
 Method. First the unconstrained Newton saddle solve (:func:`.saddle.solve_saddle`) from the
-start (its maximum replaced by w = 0 when the ascent from it fails at this μ): if it converges with the wall inactive (c ≥ 0), that is the answer (λ = 0). Otherwise
+start (its maximum replaced by w = 0 when the ascent from it fails at this μ): if it converges
+with the wall inactive (c ≥ 0), that is the answer (λ = 0). Otherwise
 SLSQP in θ = log k from the better of the two points, with these gradients; a trial whose
 maximiser loses concavity or whose gains are unstable is refused by a large merit, from which
 SLSQP's line search backs off. The KKT conditions are then checked independently of SLSQP
@@ -44,7 +45,7 @@ import numpy as np
 import scipy.optimize
 
 from .._jax import jax, jnp
-from ..discretize.stability import loop_eigenvalues
+from ..discretize.stability import stability_margin
 from . import riccati
 from .certified import _mixed_derivative
 from .game import Game, game_objective
@@ -72,8 +73,9 @@ class ConstrainedSaddle:
             the saddle point.  J: V(k) = J at the maximum.  point_threshold: m(k).
         active: names of the active constraints ("concavity wall", "K_I1 floor" (the gain floor),
             "min_decay", "min_damping", "stability": the slowest pole of the loop linearised
-            at the initial state or the set-point on the imaginary axis, in 1/s).  multipliers: {name: λ} (≥ 0; in units of J per unit
-            of each constraint's scaled value, log-gain derivatives).
+            at the initial state or the set-point on the imaginary axis, in 1/s).
+        multipliers: {name: λ} (≥ 0; in units of J per unit of each constraint's scaled value,
+            log-gain derivatives).
         kkt: {"stationarity": ‖∇V − Σλ∇c‖∞ / ‖∇V‖∞ over the free gains, "complementarity",
             "wall": c(k)}.  method: "newton" (interior) or "slsqp".  evaluations: V evaluations.
         seconds: wall time.
@@ -116,15 +118,6 @@ def _curvature_gradient(scheme, weights, x_bar0, P0, k, delta, phi, v_delta, v_p
     def slope(e):
         return jax.jvp(grad_along, (e,), (1.0,))[1]
     return jax.jvp(slope, (0.0,), (1.0,))[1]
-
-
-def stability_margin(problem, k) -> float:
-    """min over the loop linearised at the initial state x̄0 and at the set-point of
-    −max Re λ (1/s): ≥ 0 where those linearisations are stable (the continuous-time part of
-    :func:`.saddle.check_admissible`; the scheme's step-size condition is far from binding)."""
-    k = np.asarray(k, dtype=np.float64)
-    return min(float(np.min(-np.real(loop_eigenvalues(problem.loop, x, k))))
-               for x in (np.asarray(problem.x0), np.zeros(problem.loop.n_x)))
 
 
 def threshold_gradient(game: Game, mu: float, pt, v):
@@ -245,12 +238,15 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
     if k_init.shape != (p.loop.n_k,) or not np.all(np.isfinite(k_init)) or np.any(k_init <= 0):
         raise ValueError(f"start gains must be {p.loop.n_k} finite positive numbers, got {k_init!r}")
     ev = _Evaluator(game, mu, options, (jnp.asarray(d_init), jnp.asarray(f_init)))
-    if (np.any(np.asarray(d_init)) or np.any(np.asarray(f_init))) and ev(k_init) is None:
-        # The start's maximum belongs to another μ: near the wall it is large, and the ascent
-        # from it at a μ well above fails (on the paper's robot every curve point after the
-        # first "failed" so). The maximum at μ is then sought from w = 0, as μ_c's continuation
-        # starts.
-        d_init, f_init = np.zeros_like(np.asarray(d_init)), np.zeros_like(np.asarray(f_init))
+    probe = None  # the start's concave maximum at μ (SLSQP's first point below)
+    if np.any(np.asarray(d_init)) or np.any(np.asarray(f_init)):
+        probe = ev(k_init)
+        if probe is None:
+            # The start's maximum belongs to another μ: near the wall it is large, and the
+            # ascent from it at a μ well above fails (on the paper's robot every curve point
+            # after the first "failed" so). The maximum at μ is then sought from w = 0, as
+            # μ_c's continuation starts.
+            d_init, f_init = np.zeros_like(np.asarray(d_init)), np.zeros_like(np.asarray(f_init))
     ev.warm, ev.v = (jnp.asarray(d_init), jnp.asarray(f_init)), None
     k0 = np.asarray(p.k0)
     lo, hi = np.log(options.gain_floor * k0), np.log(options.gain_ceiling * k0)
@@ -291,8 +287,12 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
                             lam, kkt, "newton")
     # SLSQP starts from the better feasible one of the start and the Newton solve's last point
     # (which stops where the wall blocked its line search).
-    ev.warm, ev.v = (jnp.asarray(d_init), jnp.asarray(f_init)), None
-    first = ev(k_init)
+    if probe is not None:  # the same ascent from the same start: no second solve
+        first = probe
+        ev.warm, ev.v = (probe[0].delta, probe[0].phi), probe[2]
+    else:
+        ev.warm, ev.v = (jnp.asarray(d_init), jnp.asarray(f_init)), None
+        first = ev(k_init)
     if first is None or first[1] > wall_at * mu:
         return ConstrainedSaddle("failed", f"the start has no concave maximum with the margin "
                                  f"η = {margin:g} at μ = {mu:.6g}", float(mu), k_init,
@@ -366,4 +366,4 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
                 lam, kkt)
 
 
-__all__ = ["ConstrainedSaddle", "constrained_saddle", "stability_margin", "threshold_gradient"]
+__all__ = ["ConstrainedSaddle", "constrained_saddle", "threshold_gradient"]
