@@ -18,8 +18,8 @@ from minmaxpid._jax import jnp
 from minmaxpid.constraints import PoleConstraints, feasible_gains
 from minmaxpid.synthesis import Game
 from minmaxpid.synthesis.certified import certified_threshold
-from minmaxpid.synthesis.constrained import (_curvature_gradient, _Evaluator, constrained_saddle,
-                                              threshold_gradient)
+from minmaxpid.synthesis.constrained import (_curvature_gradient, _Evaluator, _maximum_from_above,
+                                              constrained_saddle, threshold_gradient)
 from minmaxpid.synthesis.lanczos import top_eigenpair
 from minmaxpid.synthesis.game import dense_hessian
 from minmaxpid.synthesis.saddle import NewtonOptions
@@ -142,6 +142,28 @@ def test_an_interior_saddle_point_has_no_active_constraint():
     assert r.status == "converged" and r.method == "newton", r.reason
     assert r.kkt["stationarity"] <= 1e-3 and r.kkt["complementarity"] <= 1e-3
     assert "concavity wall" not in r.active and r.point_threshold < (1 - 1e-3) * r.mu
+
+
+def test_the_maximum_from_above_is_the_maximum_there_and_none_below_mu_c():
+    """The fallback start of a constrained saddle point: the maximum at μ reached by stepping μ
+    down from 2μ. On the linear joint J is quadratic in w = (δ, φ), so the reference is one
+    dense solve of ∇_w J = 0 (``jax.hessian`` of the whole J, the (δ, φ) block). Below μ_c
+    there is no concave maximum to reach, and it says so (None)."""
+    game = joint_game("robust")
+    p = game.problem
+    k = np.asarray(p.k0)
+    ct = certified_threshold(game, k)
+    mu = 1.5 * ct.mu_c
+    got = _maximum_from_above(game, NewtonOptions(), 1e-9, k, mu)
+    assert got is not None
+    n_k, n_x = p.loop.n_k, p.loop.n_x
+    zero_d, zero_f = np.zeros(n_x), np.zeros_like(np.asarray(ct.phi))
+    g, H = dense_hessian(p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(game.P0_array),
+                         jnp.asarray(k), jnp.asarray(zero_d), jnp.asarray(zero_f), mu, True)
+    w = np.linalg.solve(np.asarray(H)[n_k:, n_k:], -np.asarray(g)[n_k:])
+    w_got = np.concatenate([np.asarray(got[0]), np.asarray(got[1]).ravel()])
+    assert np.max(np.abs(w_got - w)) <= 1e-6 * np.max(np.abs(w))
+    assert _maximum_from_above(game, NewtonOptions(), 1e-9, k, 0.9 * ct.mu_c) is None
 
 
 def test_bad_input_is_refused():

@@ -26,7 +26,8 @@ linearised at x̄0 and at the set-point, :func:`stability_margin`): beyond the w
 often sit on it.
 
 Method. First the unconstrained Newton saddle solve (:func:`.saddle.solve_saddle`) from the
-start (its maximum replaced by w = 0 when the ascent from it fails at this μ): if it converges
+start (its maximum replaced, when the ascent from it fails at this μ, by the maximum from
+w = 0 or else from above, μ stepped down from 2μ): if it converges
 with the wall inactive (c ≥ 0), that is the answer (λ = 0). Otherwise
 SLSQP in θ = log k from the better of the two points, with these gradients; a trial whose
 maximiser loses concavity or whose gains are unstable is refused by a large merit, from which
@@ -55,6 +56,7 @@ from .saddle import NewtonOptions, _Game, solve_saddle
 
 ACTIVE = 1e-4   # how far SLSQP may leave a constraint violated (relative)
 NEAR = 1e-2     # constraints this close to their bound are candidates for the KKT check
+FOLLOW_STEPS = 16  # at most this many ascents carry a maximum down from 2μ to μ
 KKT_TOL = 1e-3  # stationarity and complementarity residuals, relative to |V| (log k)
 STABLE = 1e-6   # the stability constraint's floor on −max Re λ (1/s): SLSQP may leave a
                 # constraint violated by ~1e-10, and a point on the boundary itself had its
@@ -211,6 +213,38 @@ def _report(game: Game, mu: float, got, k, bounds, pole_cons, wall_at: float, na
     return lam, kkt, ok
 
 
+def _maximum_from_above(game: Game, options: NewtonOptions, tol: float, k, mu: float):
+    """The maximum at gains k and μ reached from above, as μ_c's continuation does, or None.
+
+    The ascent from w = 0 at μ_hi = 2μ (4μ, 8μ, 16μ where that fails), then μ stepped down to
+    μ geometrically, each ascent from the last maximum: a step takes a fraction t of the
+    remaining log-distance, t doubling after a success and quartered after a failure (given up
+    below 1/64 or after FOLLOW_STEPS ascents).
+    """
+    k = jnp.asarray(k)
+    _, d, f = game.zero_point(k)
+    for j in range(1, 5):
+        at = mu * 2.0 ** j
+        pt = _Game(game, at, options).inner(k, d, f, tol, 30)
+        if pt.failure is None:
+            break
+    else:
+        return None
+    d, f, t = pt.delta, pt.phi, 0.5
+    for _ in range(FOLLOW_STEPS):
+        mu_j = mu if t >= 1.0 else at * (mu / at) ** t
+        pt = _Game(game, mu_j, options).inner(k, d, f, tol, 30)
+        if pt.failure is None:
+            if mu_j == mu:
+                return pt.delta, pt.phi
+            d, f, at, t = pt.delta, pt.phi, mu_j, min(2.0 * t, 1.0)
+        else:
+            t *= 0.25
+            if t < 1.0 / 64.0:
+                return None
+    return None
+
+
 def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-3,
                        options: NewtonOptions = NewtonOptions(), max_iterations: int = 60
                        ) -> ConstrainedSaddle:
@@ -241,12 +275,21 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
     probe = None  # the start's concave maximum at μ (SLSQP's first point below)
     if np.any(np.asarray(d_init)) or np.any(np.asarray(f_init)):
         probe = ev(k_init)
+    if probe is None:
+        # The start's maximum belongs to another μ: near the wall it is large, and the ascent
+        # from it at a μ well above fails (on the paper's robot every curve point after the
+        # first "failed" so). The maximum at μ is then sought from w = 0, as μ_c's
+        # continuation starts, and failing that from above, as it goes on.
+        d_init, f_init = np.zeros_like(np.asarray(d_init)), np.zeros_like(np.asarray(f_init))
+        ev.warm, ev.v = (jnp.asarray(d_init), jnp.asarray(f_init)), None
+        probe = ev(k_init)
         if probe is None:
-            # The start's maximum belongs to another μ: near the wall it is large, and the
-            # ascent from it at a μ well above fails (on the paper's robot every curve point
-            # after the first "failed" so). The maximum at μ is then sought from w = 0, as
-            # μ_c's continuation starts.
-            d_init, f_init = np.zeros_like(np.asarray(d_init)), np.zeros_like(np.asarray(f_init))
+            moved = _maximum_from_above(game, options, ev.tol, k_init, mu)
+            if moved is not None:
+                ev.warm, ev.v = moved, None
+                probe = ev(k_init)
+                if probe is not None:  # the Newton solve starts from it too
+                    d_init, f_init = probe[0].delta, probe[0].phi
     ev.warm, ev.v = (jnp.asarray(d_init), jnp.asarray(f_init)), None
     k0 = np.asarray(p.k0)
     lo, hi = np.log(options.gain_floor * k0), np.log(options.gain_ceiling * k0)
@@ -287,12 +330,9 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
                             lam, kkt, "newton")
     # SLSQP starts from the better feasible one of the start and the Newton solve's last point
     # (which stops where the wall blocked its line search).
-    if probe is not None:  # the same ascent from the same start: no second solve
-        first = probe
+    first = probe  # the same ascent from the same start: no second solve
+    if probe is not None:
         ev.warm, ev.v = (probe[0].delta, probe[0].phi), probe[2]
-    else:
-        ev.warm, ev.v = (jnp.asarray(d_init), jnp.asarray(f_init)), None
-        first = ev(k_init)
     if first is None or first[1] > wall_at * mu:
         return ConstrainedSaddle("failed", f"the start has no concave maximum with the margin "
                                  f"η = {margin:g} at μ = {mu:.6g}", float(mu), k_init,

@@ -10,8 +10,9 @@ curve lists them, from (1 + ε)μ* up to where J* is within 1 % of the fault-fre
 = min_k J(k, φ = 0, δ = 0) (:func:`.nominal.tune_nominal`); J* falls as μ rises.
 
 The μ grid: factors 1.01, 1.1, 1.3, 1.7, 2.5, 4, 7, 12, … of μ* (ratios growing towards ×2),
-each point warm-started from the last one; it stops at the first point within 1 % of J_free once
-``points`` points are there, or after ``max_points``.
+each point warm-started from the last one (from μ*'s gains and maximum again where that start
+"failed"); it stops at the first point within 1 % of J_free once ``points`` points are there, or
+after ``max_points``.
 
 Which point the synthesis reports as *the* tuned gains is a rule of :func:`.bisection.synthesize`
 (docs/decisions.md, "The robustness–performance curve"): a μ the user names, else the point with
@@ -135,6 +136,12 @@ def robustness_curve(game: Game, start, mu_star: float, *, J_free: float, points
     reason = f"{max_points} points without J* within {WITHIN:.0%} of the fault-free optimum"
     for mu in grid:
         pt = curve_point(game, mu, warm, options)
+        if pt.status == "failed" and warm is not start:
+            # The last point's gains may have no concave maximum at this μ on the branch
+            # reachable from w = 0 (measured at N = 500 on the paper's robot: the 1.01 μ*
+            # point's gains have μ_c = 2.40 there, their maximum at 1.11 lies on another
+            # branch). μ*'s gains are concave at every μ above μ*: start again from them.
+            pt = curve_point(game, mu, start, options)
         out.append(pt)
         if progress is not None:
             progress({"event": "curve", "mu": mu, "J": pt.J, "status": pt.status,
