@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from .synthesis_md import _matrix, fmt, fmt_vec, md_table
+from .markdown import fmt, fmt_vec, md_matrix, md_table
 
 __all__ = ["best_marks", "evaluation_markdown", "headline"]
 
@@ -89,7 +89,7 @@ def _weights(w: Mapping[str, Any] | None) -> str:
     """Q, R and where they come from (the problem file or a tune result's game)."""
     if not w:
         return "n/a"
-    text = f"Q = {_matrix(w['Q'])}, R = {_matrix(w['R'])}"
+    text = f"Q = {md_matrix(w['Q'])}, R = {md_matrix(w['R'])}"
     if w.get("source"):
         text = f"**{w['source']}**: {text}"
         files = [r["file"] for r in w.get("results", []) if r["same"]]

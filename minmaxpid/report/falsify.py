@@ -25,7 +25,7 @@ from ..evaluation.faults import channel_name, reading_joints
 from .evaluation_plots import _figure, _save, _style
 from .outputs import write_json
 from .plots import _units
-from .synthesis_md import fmt, fmt_vec, md_table
+from .markdown import fmt, fmt_vec, md_table
 
 if TYPE_CHECKING:
     from ..problem import Problem

@@ -21,7 +21,8 @@ import numpy as np
 from ..discretize.stability import loop_eigenvalues
 from .outputs import json_ready
 from .synthesis import response_metrics
-from .synthesis_md import STATUS_WORDS, _short, fmt, fmt_vec, md_table
+from .markdown import fmt, fmt_vec, md_table, short
+from .synthesis_md import STATUS_WORDS
 
 if TYPE_CHECKING:
     from ..synthesis import Synthesis
@@ -179,7 +180,7 @@ def paper_markdown(rows: list[dict], records: Mapping[str, Mapping[str, Any]],
              f"Total time {total_s:.4g} s.", ""]
     run_rows = [[f"[`{name}`]({name}/report.md)", r.get("status_line") or r["status"],
                  fmt(r["mu"]), fmt(r["J"]),
-                 _short(r["reason"])] for name, r in sorted(records.items(),
+                 short(r["reason"])] for name, r in sorted(records.items(),
                                                     key=lambda item: PRESET_ORDER.index(item[0]))]
     lines += ["## Runs", "", md_table(["preset", "status", "μ", "J*", "reason"], run_rows), ""]
     lines += _tables(rows) + _why(rows, records)

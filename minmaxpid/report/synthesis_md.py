@@ -5,7 +5,7 @@
 Sections: status in plain words; what was solved (preset, weights, P0, horizon); the result (μ*,
 γ*, J*, gains, checks with pass/fail, worst case); the μ-bisection; the Newton iterations at the
 final μ; Proposition 1 for the initial gains; responses (φ = 0) of the initial and tuned gains;
-figures. Also the small table and number helpers shared with :mod:`.paper`.
+figures. The table and number helpers are :mod:`.markdown`'s.
 """
 
 from __future__ import annotations
@@ -14,7 +14,9 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-__all__ = ["STATUS_WORDS", "fmt", "fmt_vec", "md_table", "tune_markdown"]
+from .markdown import fmt, fmt_vec, md_matrix, md_table, short
+
+__all__ = ["STATUS_WORDS", "tune_markdown"]
 
 STATUS_WORDS = {
     "converged": "The μ-bisection closed and the saddle point at the certified μ passes every "
@@ -51,47 +53,6 @@ CHECKS = (  # key, what it tests, criterion
 )
 
 
-def _short(text: str, limit: int = 240) -> str:
-    """A table cell: the first ``limit`` characters (the whole reason is in result.json)."""
-    if len(text) <= limit:
-        return text
-    cut = text.rfind(" ", 0, limit)  # at a word's end, not inside a number or a word
-    return text[:cut if cut > limit // 2 else limit].rstrip(" ;,") + " … (full text in result.json)"
-
-
-def fmt(value: Any, spec: str = ".6g") -> str:
-    """A number for a table; None/NaN as "n/a", booleans as yes/no."""
-    if value is None:
-        return "n/a"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, (int, float)):
-        return format(value, spec) if math.isfinite(value) else "n/a"
-    return str(value)
-
-
-def fmt_vec(values: Sequence[Any] | None, spec: str = ".4g", unit: str = "") -> str:
-    if values is None:
-        return "n/a"
-    return "(" + ", ".join(fmt(v, spec) for v in values) + ")" + (f" {unit}" if unit else "")
-
-
-def md_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    cells = lambda row: "| " + " | ".join(str(c).replace("|", "\\|") for c in row) + " |"
-    return "\n".join([cells(header), cells(["---"] * len(header))] + [cells(r) for r in rows])
-
-
-def _matrix(m) -> str:
-    """diag(...) for a diagonal matrix, else the rows."""
-    if m is None:
-        return "none (no initial-state player, δ ≡ 0)"
-    diagonal = all(m[i][j] == 0.0 for i in range(len(m)) for j in range(len(m)) if i != j)
-    if diagonal:
-        d = [m[i][i] for i in range(len(m))]
-        return f"{fmt(d[0], 'g')}·I" if len(set(d)) == 1 else "diag" + fmt_vec(d, "g")
-    return "[" + "; ".join(", ".join(fmt(v, "g") for v in row) for row in m) + "]"
-
-
 def _solved(r: Mapping[str, Any]) -> list[str]:
     p = r["problem"]
     rob = p["robot"]
@@ -110,8 +71,8 @@ def _solved(r: Mapping[str, Any]) -> list[str]:
         md_table(["item", "value"], [
             ["preset", f"`{r['preset']}`"],
             ["robot", f"{rob['model']} ({rob['n']} joints: {', '.join(rob['joint_types'])})"],
-            ["Q (on q̂)", _matrix(p["Q"])], ["R (on u)", _matrix(p["R"])],
-            ["P0 (on δ)", _matrix(p["P0"])],
+            ["Q (on q̂)", md_matrix(p["Q"])], ["R (on u)", md_matrix(p["R"])],
+            ["P0 (on δ)", md_matrix(p["P0"])],
             ["horizon", f"t_f = {fmt(p['t_f'], 'g')} s, N = {p['N']}, τ = "
                         f"{fmt(p['tau'] * 1e3, '.4g')} ms, {p['scheme']}"],
             ["task", f"q0 = {fmt_vec(p['task']['q0'])}, q_d = {fmt_vec(p['task']['qd'])}"],
@@ -148,7 +109,7 @@ def _result(r: Mapping[str, Any]) -> list[str]:
         [what, fmt(r["mu"])], ["γ = √μ", fmt(r["gamma"])], *rows,
         ["J* (game value at the saddle point)", fmt(r["J"])],
         ["final saddle solve", "none: no trial reached a saddle point" if r["saddle_status"] is None
-         else f"{r['saddle_status']}: {_short(fmt(r['saddle_reason']))}"]]),
+         else f"{r['saddle_status']}: {short(fmt(r['saddle_reason']))}"]]),
         ""]
     lines += _selection(sel)
     lines += _mu_star(r.get("mu_star"), sel is not None, r["initial"].get("coarse_grid"))
@@ -229,7 +190,7 @@ def _bisection(r: Mapping[str, Any]) -> list[str]:
 
     rows = [[t["step"] + 1, fmt(t["mu"], ".6g"), t["kind"], "yes" if t["feasible"] else "no",
              t["status"], t["newton_iterations"], bracket(t["bracket"]),
-             fmt(t["seconds"], ".3g"), _short(t["reason"])] for t in r["bisection"]]
+             fmt(t["seconds"], ".3g"), short(t["reason"])] for t in r["bisection"]]
     return ["## μ-bisection", "",
             md_table(["trial", "μ", "kind", "feasible", "status", "Newton its", "bracket after",
                       "s", "reason"], rows), ""]

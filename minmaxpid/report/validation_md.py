@@ -15,7 +15,7 @@ from typing import Any
 
 from .evaluation_md import best_marks
 from .falsify import falsify_section
-from .synthesis_md import fmt, md_table
+from .markdown import fmt, md_table
 
 __all__ = ["COMPARED", "scaled_sentence", "validation_markdown"]
 
