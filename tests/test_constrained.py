@@ -18,7 +18,7 @@ from minmaxpid._jax import jnp
 from minmaxpid.constraints import PoleConstraints, feasible_gains
 from minmaxpid.synthesis import Game
 from minmaxpid.synthesis.certified import certified_threshold
-from minmaxpid.synthesis.constrained import (_curvature_gradient, _Evaluator, _maximum_from_above,
+from minmaxpid.synthesis.constrained import (_curvature_gradient, _Evaluator, maximum_from_above,
                                               constrained_saddle, threshold_gradient)
 from minmaxpid.synthesis.lanczos import top_eigenpair
 from minmaxpid.synthesis.game import dense_hessian
@@ -154,16 +154,16 @@ def test_the_maximum_from_above_is_the_maximum_there_and_none_below_mu_c():
     k = np.asarray(p.k0)
     ct = certified_threshold(game, k)
     mu = 1.5 * ct.mu_c
-    got = _maximum_from_above(game, NewtonOptions(), 1e-9, k, mu)
+    got = maximum_from_above(game, NewtonOptions(), 1e-9, k, mu)
     assert got is not None
     n_k, n_x = p.loop.n_k, p.loop.n_x
     zero_d, zero_f = np.zeros(n_x), np.zeros_like(np.asarray(ct.phi))
     g, H = dense_hessian(p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(game.P0_array),
                          jnp.asarray(k), jnp.asarray(zero_d), jnp.asarray(zero_f), mu, True)
     w = np.linalg.solve(np.asarray(H)[n_k:, n_k:], -np.asarray(g)[n_k:])
-    w_got = np.concatenate([np.asarray(got[0]), np.asarray(got[1]).ravel()])
+    w_got = np.concatenate([np.asarray(got.delta), np.asarray(got.phi).ravel()])
     assert np.max(np.abs(w_got - w)) <= 1e-6 * np.max(np.abs(w))
-    assert _maximum_from_above(game, NewtonOptions(), 1e-9, k, 0.9 * ct.mu_c) is None
+    assert maximum_from_above(game, NewtonOptions(), 1e-9, k, 0.9 * ct.mu_c) is None
 
 
 def test_bad_input_is_refused():

@@ -174,6 +174,8 @@ def test_the_curve_runs_from_mu_star_to_the_fault_free_end(synthesis):
         assert p.status == "converged" and p.stationarity <= 1e-3, p.saddle.reason
         assert p.gamma == pytest.approx(np.sqrt(p.mu)) and p.J_nominal <= p.J
         assert p.slowest_pole[0] < 0.0
+        # A linear loop's J is quadratic in the faults: one maximum, reached from above too.
+        assert p.on_branch is True
 
 
 def test_the_curve_is_written(run):
@@ -182,6 +184,7 @@ def test_the_curve_is_written(run):
     assert len(saved["points"]) == len(synthesis.curve.points)
     assert saved["points"][0]["gains"]["K_P"] == pytest.approx([synthesis.curve.points[0].k[0]])
     assert saved["fault_free"]["status"] == "converged"
+    assert [p["on_branch"] for p in saved["points"]] == [True] * len(saved["points"])
     assert [p["mu"] for p in saved["points"] if p["tuned"]] == [synthesis.mu]
     record = json.loads((out / "result.json").read_text())
     assert "curve.png" in record["files"]

@@ -274,13 +274,16 @@ def _curve(c: Mapping[str, Any] | None) -> list[str]:
         mu = fmt(p["mu"], ".5g") + (" (tuned)" if p.get("tuned") else "")
         rows.append([mu, fmt(p["gamma"], ".5g"), fmt(p["J"], ".5g"),
                      fmt(p["J_nominal"], ".5g"), gains, fmt(pole["re"], ".3g"),
-                     ", ".join(p["active"]) or "none", p["status"]])
+                     ", ".join(p["active"]) or "none",
+                     p["status"] + (", off branch" if p.get("on_branch") is False else "")])
     head = ["μ", "γ", "J*", "J(φ = 0)", "K_P; K_D; K_I", "slowest pole (1/s)", "active",
             "status"]
     return ([f"**Robustness against performance** (`curve.png`; result.json `curve`): at each μ "
              f"the best gains whose fault player's problem stays concave at its maximum (a "
              f"constrained saddle point; KKT multipliers in result.json). Fault-free optimum "
-             f"J = {fmt(c['J_free'], '.5g')}; {c['reason']}. Each point is local.", ""]
+             f"J = {fmt(c['J_free'], '.5g')}; {c['reason']}. Each point is local; \"off "
+             f"branch\" marks a maximum that the ascent from w = 0, μ stepped down from 2μ, "
+             f"does not reach (concave, but a worst case only locally).", ""]
             + [md_table(head, rows), ""])
 
 

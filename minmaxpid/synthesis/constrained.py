@@ -213,8 +213,11 @@ def _report(game: Game, mu: float, got, k, bounds, pole_cons, wall_at: float, na
     return lam, kkt, ok
 
 
-def _maximum_from_above(game: Game, options: NewtonOptions, tol: float, k, mu: float):
+def maximum_from_above(game: Game, options: NewtonOptions, tol: float, k, mu: float):
     """The maximum at gains k and μ reached from above, as μ_c's continuation does, or None.
+
+    Returns the inner ascent's point (``delta``, ``phi``, ``checks``) at μ: the maximum on the
+    branch that μ_c(k) and μ* are defined on.
 
     The ascent from w = 0 at μ_hi = 2μ (4μ, 8μ, 16μ where that fails), then μ stepped down to
     μ geometrically, each ascent from the last maximum: a step takes a fraction t of the
@@ -236,7 +239,7 @@ def _maximum_from_above(game: Game, options: NewtonOptions, tol: float, k, mu: f
         pt = _Game(game, mu_j, options).inner(k, d, f, tol, 30)
         if pt.failure is None:
             if mu_j == mu:
-                return pt.delta, pt.phi
+                return pt
             d, f, at, t = pt.delta, pt.phi, mu_j, min(2.0 * t, 1.0)
         else:
             t *= 0.25
@@ -284,9 +287,9 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
         ev.warm, ev.v = (jnp.asarray(d_init), jnp.asarray(f_init)), None
         probe = ev(k_init)
         if probe is None:
-            moved = _maximum_from_above(game, options, ev.tol, k_init, mu)
+            moved = maximum_from_above(game, options, ev.tol, k_init, mu)
             if moved is not None:
-                ev.warm, ev.v = moved, None
+                ev.warm, ev.v = (moved.delta, moved.phi), None
                 probe = ev(k_init)
                 if probe is not None:  # the Newton solve starts from it too
                     d_init, f_init = probe[0].delta, probe[0].phi
@@ -406,4 +409,4 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
                 lam, kkt)
 
 
-__all__ = ["ConstrainedSaddle", "constrained_saddle", "threshold_gradient"]
+__all__ = ["ConstrainedSaddle", "constrained_saddle", "maximum_from_above", "threshold_gradient"]

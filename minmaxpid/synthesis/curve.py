@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 
 from ..constraints import PoleConstraints
-from .constrained import ConstrainedSaddle, constrained_saddle
+from .constrained import ConstrainedSaddle, constrained_saddle, maximum_from_above
 from .._jax import jnp
 from .game import Game, game_objective
 from .saddle import NewtonOptions
@@ -37,6 +37,7 @@ from .saddle import NewtonOptions
 FACTORS = (1.01, 1.1, 1.3, 1.7, 2.5, 4.0, 7.0, 12.0, 20.0, 35.0, 60.0, 100.0, 200.0, 400.0,
            800.0, 1600.0, 3200.0)
 WITHIN = 0.01  # the curve's end: J* ≤ (1 + WITHIN)·J_free
+BRANCH_RTOL = 1e-5  # two maxima at one μ and one k with J this close are the same one
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,6 +52,10 @@ class CurvePoint:
         multipliers: their KKT multipliers.  stationarity: the KKT residual.
         fault_energy: e* = τ Σ‖φ*_i‖² + δ*ᵀP0δ*, the energy of the worst fault at this point
             (the game's penalty; d J*/dμ = −e* where the wall does not bind).
+        on_branch: whether the maximum is the one reached from w = 0 with μ stepped down
+            from 2μ (:func:`.constrained.maximum_from_above`), the branch μ_c and μ* are
+            defined on; False when that ascent fails or ends at another J; None for a failed
+            point. An off-branch maximum is concave, but only locally a worst case.
     """
 
     mu: float
@@ -65,6 +70,7 @@ class CurvePoint:
     stationarity: float
     fault_energy: float
     saddle: ConstrainedSaddle = dataclasses.field(repr=False, compare=False)
+    on_branch: bool | None = None
 
     def to_json(self) -> dict:
         return {"mu": self.mu, "gamma": self.gamma, "J": self.J, "J_nominal": self.J_nominal,
@@ -72,7 +78,7 @@ class CurvePoint:
                                                            "im": self.slowest_pole[1]},
                 "status": self.status, "active": list(self.active),
                 "multipliers": self.multipliers, "stationarity": self.stationarity,
-                "worst_fault_energy": self.fault_energy}
+                "worst_fault_energy": self.fault_energy, "on_branch": self.on_branch}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,9 +107,18 @@ def curve_point(game: Game, mu: float, start, options: NewtonOptions) -> CurvePo
     delta = np.asarray(r.delta)
     energy = float(p.horizon.tau * np.sum(np.asarray(r.phi) ** 2)
                    + delta @ (np.asarray(game.P0_array) @ delta))
+    on_branch = None
+    if r.status != "failed":
+        # Measured on the paper's robot (N = 2000): the 1.01 μ* point's gains have μ_c = 2.16
+        # from w = 0, their maximum at 1.07 is on another branch that SLSQP's warm starts
+        # carried along. Such a point is reported, and said to be off the branch.
+        above = maximum_from_above(game, options, 0.1 * options.tol, r.k, mu)
+        on_branch = bool(above is not None
+                         and abs(float(above.checks["J"]) - r.J) <= BRANCH_RTOL * abs(r.J))
     return CurvePoint(float(mu), math.sqrt(mu), float(r.J), J_nominal, k,
                       (float(lam.real), float(abs(lam.imag))), r.status, r.active,
-                      r.multipliers, float(r.kkt.get("stationarity", math.nan)), energy, r)
+                      r.multipliers, float(r.kkt.get("stationarity", math.nan)), energy, r,
+                      on_branch)
 
 
 def robustness_curve(game: Game, start, mu_star: float, *, J_free: float, points: int = 8,
