@@ -17,9 +17,9 @@ from minmaxpid import Gains, Horizon, LagrangianRobot, Problem, Task
 from minmaxpid._jax import jnp
 from minmaxpid.constraints import PoleConstraints, feasible_gains
 from minmaxpid.synthesis import Game
-from minmaxpid.synthesis.certified import certified_threshold
-from minmaxpid.synthesis.constrained import (_curvature_gradient, _Evaluator, maximum_from_above,
-                                              constrained_saddle, threshold_gradient)
+from minmaxpid.synthesis.certified import certified_threshold, maximum_from_above
+from minmaxpid.synthesis.constrained import (_curvature_gradient, _Evaluator, constrained_saddle,
+                                              threshold_gradient)
 from minmaxpid.synthesis.lanczos import top_eigenpair
 from minmaxpid.synthesis.game import dense_hessian
 from minmaxpid.synthesis.saddle import NewtonOptions

@@ -4,8 +4,7 @@
 
 Sections: status in plain words; what was solved (preset, weights, P0, horizon); the result (μ*,
 γ*, J*, gains, checks with pass/fail, worst case); the μ-bisection; the Newton iterations at the
-final μ; Proposition 1 for the initial gains; responses (φ = 0) of the initial and tuned gains;
-figures. The table and number helpers are :mod:`.markdown`'s.
+final μ; Proposition 1 for the initial gains; responses (φ = 0) of both gain sets; figures.
 """
 
 from __future__ import annotations
@@ -270,14 +269,12 @@ def _curve(c: Mapping[str, Any] | None) -> list[str]:
     for p in c["points"]:
         g = p["gains"]
         gains = "; ".join(fmt_vec(g[key], ".4g") for key in ("K_P", "K_D", "K_I"))
-        pole = p["slowest_pole"]
         mu = fmt(p["mu"], ".5g") + (" (tuned)" if p.get("tuned") else "")
-        rows.append([mu, fmt(p["gamma"], ".5g"), fmt(p["J"], ".5g"),
-                     fmt(p["J_nominal"], ".5g"), gains, fmt(pole["re"], ".3g"),
-                     ", ".join(p["active"]) or "none",
-                     p["status"] + (", off branch" if p.get("on_branch") is False else "")])
-    head = ["μ", "γ", "J*", "J(φ = 0)", "K_P; K_D; K_I", "slowest pole (1/s)", "active",
-            "status"]
+        off = ", off branch" if p.get("on_branch") is False else ""
+        rows.append([mu, fmt(p["gamma"], ".5g"), fmt(p["J"], ".5g"), fmt(p["J_nominal"], ".5g"),
+                     gains, fmt(p["slowest_pole"]["re"], ".3g"),
+                     ", ".join(p["active"]) or "none", p["status"] + off])
+    head = ["μ", "γ", "J*", "J(φ = 0)", "K_P; K_D; K_I", "slowest pole (1/s)", "active", "status"]
     return ([f"**Robustness against performance** (`curve.png`; result.json `curve`): at each μ "
              f"the best gains whose fault player's problem stays concave at its maximum (a "
              f"constrained saddle point; KKT multipliers in result.json). Fault-free optimum "

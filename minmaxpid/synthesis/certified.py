@@ -1,6 +1,7 @@
 """The certified threshold μ_c(k): the least μ at which the maximiser's problem has a concave maximum.
 
     certified_threshold(game, k, *, start=None, mu_start=None, rtol=1e-5) -> CertifiedThreshold
+    maximum_from_above(game, options, tol, k, mu) -> the maximum at one μ on that branch, or None
 
 At fixed gains k the fault (and initial-state) player maximises J(k, w; μ) over w = (δ, φ),
 with J = J_0(k, w) − ½μ wᵀMw, M = 2P0 ⊕ 2τI. For μ large the maximum w*(μ) is small and the
@@ -46,6 +47,7 @@ from .threshold import threshold_at
 
 MAX_DOUBLINGS = 12
 INNER_STEPS = 30
+FOLLOW_STEPS = 16  # at most this many ascents carry a maximum down from 2μ to μ
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -321,3 +323,37 @@ def certified_threshold(game: Game, k, *, start=None, mu_start: float | None = N
          "worst_pivot_stage": c["worst_pivot_stage"]},
         gradient, tuple(trials), sweeps)
 
+
+def maximum_from_above(game: Game, options: NewtonOptions, tol: float, k, mu: float):
+    """The maximum at gains k and μ reached from above, as μ_c's continuation does, or None.
+
+    Returns the inner ascent's point (``delta``, ``phi``, ``checks``) at μ: the maximum on the
+    branch that μ_c(k) and μ* are defined on.
+
+    The ascent from w = 0 at μ_hi = 2μ (4μ, 8μ, 16μ where that fails), then μ stepped down to
+    μ geometrically, each ascent from the last maximum: a step takes a fraction t of the
+    remaining log-distance, t doubling after a success and quartered after a failure (given up
+    below 1/64 or after FOLLOW_STEPS ascents).
+    """
+    k = jnp.asarray(k)
+    _, d, f = game.zero_point(k)
+    for j in range(1, 5):
+        at = mu * 2.0 ** j
+        pt = _Game(game, at, options).inner(k, d, f, tol, INNER_STEPS)
+        if pt.failure is None:
+            break
+    else:
+        return None
+    d, f, t = pt.delta, pt.phi, 0.5
+    for _ in range(FOLLOW_STEPS):
+        mu_j = mu if t >= 1.0 else at * (mu / at) ** t
+        pt = _Game(game, mu_j, options).inner(k, d, f, tol, INNER_STEPS)
+        if pt.failure is None:
+            if mu_j == mu:
+                return pt
+            d, f, at, t = pt.delta, pt.phi, mu_j, min(2.0 * t, 1.0)
+        else:
+            t *= 0.25
+            if t < 1.0 / 64.0:
+                return None
+    return None

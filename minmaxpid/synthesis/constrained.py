@@ -48,7 +48,7 @@ import scipy.optimize
 from .._jax import jax, jnp
 from ..discretize.stability import stability_margin
 from . import riccati
-from .certified import _mixed_derivative
+from .certified import _mixed_derivative, maximum_from_above
 from .game import Game, game_objective
 from .lanczos import top_eigenpair
 from .linesearch import StepRejected
@@ -56,7 +56,6 @@ from .saddle import NewtonOptions, _Game, solve_saddle
 
 ACTIVE = 1e-4   # how far SLSQP may leave a constraint violated (relative)
 NEAR = 1e-2     # constraints this close to their bound are candidates for the KKT check
-FOLLOW_STEPS = 16  # at most this many ascents carry a maximum down from 2μ to μ
 KKT_TOL = 1e-3  # stationarity and complementarity residuals, relative to |V| (log k)
 STABLE = 1e-6   # the stability constraint's floor on −max Re λ (1/s): SLSQP may leave a
                 # constraint violated by ~1e-10, and a point on the boundary itself had its
@@ -211,41 +210,6 @@ def _report(game: Game, mu: float, got, k, bounds, pole_cons, wall_at: float, na
     kkt = {"stationarity": stationarity, "complementarity": comp, "wall": float(c_wall)}
     ok = stationarity <= KKT_TOL and comp <= KKT_TOL and c_wall >= -ACTIVE
     return lam, kkt, ok
-
-
-def maximum_from_above(game: Game, options: NewtonOptions, tol: float, k, mu: float):
-    """The maximum at gains k and μ reached from above, as μ_c's continuation does, or None.
-
-    Returns the inner ascent's point (``delta``, ``phi``, ``checks``) at μ: the maximum on the
-    branch that μ_c(k) and μ* are defined on.
-
-    The ascent from w = 0 at μ_hi = 2μ (4μ, 8μ, 16μ where that fails), then μ stepped down to
-    μ geometrically, each ascent from the last maximum: a step takes a fraction t of the
-    remaining log-distance, t doubling after a success and quartered after a failure (given up
-    below 1/64 or after FOLLOW_STEPS ascents).
-    """
-    k = jnp.asarray(k)
-    _, d, f = game.zero_point(k)
-    for j in range(1, 5):
-        at = mu * 2.0 ** j
-        pt = _Game(game, at, options).inner(k, d, f, tol, 30)
-        if pt.failure is None:
-            break
-    else:
-        return None
-    d, f, t = pt.delta, pt.phi, 0.5
-    for _ in range(FOLLOW_STEPS):
-        mu_j = mu if t >= 1.0 else at * (mu / at) ** t
-        pt = _Game(game, mu_j, options).inner(k, d, f, tol, 30)
-        if pt.failure is None:
-            if mu_j == mu:
-                return pt
-            d, f, at, t = pt.delta, pt.phi, mu_j, min(2.0 * t, 1.0)
-        else:
-            t *= 0.25
-            if t < 1.0 / 64.0:
-                return None
-    return None
 
 
 def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-3,
@@ -409,4 +373,4 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
                 lam, kkt)
 
 
-__all__ = ["ConstrainedSaddle", "constrained_saddle", "maximum_from_above", "threshold_gradient"]
+__all__ = ["ConstrainedSaddle", "constrained_saddle", "threshold_gradient"]

@@ -29,7 +29,8 @@ from typing import Callable
 import numpy as np
 
 from ..constraints import PoleConstraints
-from .constrained import ConstrainedSaddle, constrained_saddle, maximum_from_above
+from .certified import maximum_from_above
+from .constrained import ConstrainedSaddle, constrained_saddle
 from .._jax import jnp
 from .game import Game, game_objective
 from .saddle import NewtonOptions
@@ -53,7 +54,7 @@ class CurvePoint:
         fault_energy: e* = τ Σ‖φ*_i‖² + δ*ᵀP0δ*, the energy of the worst fault at this point
             (the game's penalty; d J*/dμ = −e* where the wall does not bind).
         on_branch: whether the maximum is the one reached from w = 0 with μ stepped down
-            from 2μ (:func:`.constrained.maximum_from_above`), the branch μ_c and μ* are
+            from 2μ (:func:`.certified.maximum_from_above`), the branch μ_c and μ* are
             defined on; False when that ascent fails or ends at another J; None for a failed
             point. An off-branch maximum is concave, but only locally a worst case.
     """
