@@ -18,9 +18,10 @@ from minmaxpid._jax import jnp
 from minmaxpid.constraints import PoleConstraints, feasible_gains
 from minmaxpid.synthesis import Game
 from minmaxpid.synthesis.certified import certified_threshold, maximum_from_above
-from minmaxpid.synthesis.constrained import (_curvature_gradient, _Evaluator, constrained_saddle,
-                                              threshold_gradient)
-from minmaxpid.synthesis.lanczos import top_eigenpair
+from minmaxpid.synthesis.constrained import _Evaluator, constrained_saddle
+from minmaxpid.synthesis.wall_gradient import (_curvature_gradient, threshold_gradient,
+                                                threshold_gradients)
+from minmaxpid.synthesis.lanczos import top_eigenpair, top_eigenpairs
 from minmaxpid.synthesis.game import dense_hessian
 from minmaxpid.synthesis.saddle import NewtonOptions
 
@@ -52,6 +53,21 @@ def test_top_eigenpair_matches_the_dense_generalised_eigenproblem():
     # From a poor start too (a warm start from other gains, the way the solver uses it).
     m2, _, _ = top_eigenpair(game, pt.sweep, mu, (v[0][::-1], v[1][::-1]))
     assert m2 == pytest.approx(top, rel=1e-9)
+    # The wall's cluster: the top four, each with its own direction (M-orthonormal). The
+    # second is isolated; from the third on the spectrum accumulates (10⁻⁷ apart), where the
+    # members only need to mark the edge.
+    ms, vs, _ = top_eigenpairs(game, pt.sweep, mu, v, count=4)
+    dense = scipy.linalg.eigh(H, M, eigvals_only=True)[::-1]
+    assert ms[0] == pytest.approx(dense[0], rel=1e-9)
+    assert ms[1] == pytest.approx(dense[1], rel=1e-7)
+    assert np.all(ms <= dense[:4] * (1 + 1e-12))  # Ritz values are lower bounds
+    assert np.all(ms[2:] >= dense[3] * (1 - 1e-3))  # within the accumulation's edge
+    V = np.stack([np.concatenate([np.asarray(a), np.asarray(b).ravel()]) for a, b in vs], axis=1)
+    assert np.allclose(V.T @ M @ V, np.eye(4), atol=1e-8)
+    # Their gradients in one batch equal one call per direction.
+    batch = threshold_gradients(game, mu, pt, vs)
+    single = np.stack([threshold_gradient(game, mu, pt, v_i) for v_i in vs])
+    assert np.allclose(batch, single, rtol=1e-10, atol=1e-12 * np.abs(single).max())
 
 
 def _varying_inertia_joint():
@@ -118,8 +134,10 @@ def test_kkt_with_an_active_pole_constraint():
     assert r.status == "converged", r.reason
     assert r.active == ("min_decay",) and r.multipliers["min_decay"] > 0.0
     assert r.kkt["stationarity"] <= 1e-3 and r.kkt["wall"] > 0.0
-    assert pc.margins(loop, r.k).decay == pytest.approx(0.5, abs=1e-6)
-    assert pc.margins(loop, r.k).decay_margin >= -1e-9  # never violated
+    # On its bound, from inside: the barrier method's last weight ρ = 1e-6 (in units of V)
+    # keeps it ρ/λ away, here a few 1e-5 of the bound.
+    assert pc.margins(loop, r.k).decay == pytest.approx(0.5, abs=1e-4)
+    assert pc.margins(loop, r.k).decay_margin > 0.0  # never violated
     ev = _Evaluator(game, mu, NewtonOptions(tol=1e-8), (jnp.asarray(r.delta), jnp.asarray(r.phi)))
     rng = np.random.default_rng(3)
     checked = 0

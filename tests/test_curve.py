@@ -255,3 +255,44 @@ def test_bad_point_flags_are_refused(tmp_path, argv, match):
     assert rc == 2 and match in stderr, stderr
     assert not (tmp_path / "out").exists()
     assert load_problem(config).solver.mu is None  # the flags change nothing in the file
+
+
+def test_an_off_branch_point_falls_back_to_the_last_iterate_on_the_branch(monkeypatch):
+    """The wall solve's path leaves the branch after iterate 5 (a stand-in for the from-above
+    check): the point becomes iterate 5, "not converged", with the from-above maximum's J and
+    the reason naming it; bisection asks about log₂ of the path's length iterates, not all."""
+    import dataclasses as dc
+    from types import SimpleNamespace
+
+    import minmaxpid.synthesis.curve as curve_mod
+    from minmaxpid.synthesis.constrained import ConstrainedSaddle
+    from minmaxpid.synthesis.saddle import NewtonOptions
+
+    game = joint_game("robust")
+    k0 = np.asarray(game.problem.k0)
+    path = tuple((k0 * (1.0 + 0.01 * i), 1.0 - 0.01 * i) for i in range(13))
+    asked = []
+
+    def on_branch(game_, options, k, mu, J):
+        i = int(round((k[0] / k0[0] - 1.0) / 0.01))
+        asked.append(i)
+        if i > 5:
+            return None
+        _, d0, f0 = game.zero_point(k)
+        return SimpleNamespace(delta=d0, phi=f0, checks={"J": J}, sweep=None)
+
+    monkeypatch.setattr(curve_mod, "_on_branch", on_branch)
+    monkeypatch.setattr(curve_mod, "top_eigenpairs", lambda *a, **kw: (np.array([0.5]), [], 1))
+    _, d0, f0 = game.zero_point(k0)
+    r = ConstrainedSaddle("converged", "a KKT point", 1.0, path[-1][0], np.asarray(d0),
+                          np.asarray(f0), path[-1][1], 0.9, ("concavity wall",),
+                          {"concavity wall": 1.0}, {"stationarity": 1e-5}, "barrier", 20, 1.0,
+                          path)
+    back = curve_mod._last_on_branch(game, NewtonOptions(), r)
+    assert back.status == "not converged"
+    assert np.array_equal(back.k, path[5][0]) and back.J == pytest.approx(path[5][1])
+    assert back.active == () and "iterate 5 of 12" in back.reason
+    assert len(set(asked)) <= 6 and 0 in asked
+    # A path whose start is off the branch too gives nothing to fall back on.
+    assert curve_mod._last_on_branch(game, NewtonOptions(), dc.replace(
+        r, path=tuple((k * 2.0, J) for k, J in path))) is None

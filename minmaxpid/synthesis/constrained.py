@@ -12,14 +12,12 @@ wall (issue 13: the bisection read such a μ as "infeasible"). Here the wall is 
 and the solution is a KKT point: ∇V = λ∇c with λ ≥ 0, λc = 0 (η = ``margin`` keeps a proven
 margin: the Hessian at the maximum is at most −ημM).
 
-Derivatives, all exact. ∇V = ∂_kJ at w* (envelope theorem; the sweep's reduced gradient).
-∇m by Hellmann–Feynman at the top generalised eigenvector v (vᵀMv = 1) with the maximum moving:
+The wall is one constraint per member of the top eigenvalues' cluster (m_1 ≥ … ≥ m_4 by
+Lanczos, :func:`.lanczos.top_eigenpairs`): at the best gains they coalesce (the top four within
+0.1 % on the paper's robot), m_1 alone is then not differentiable, and a method that sees only
+its gradient crawls along the wall.
 
-    dm/dk = ∂_k s + xᵀ ∂_k∇_w J_0,   s(k, w) = vᵀ∇²_w J_0(k, w) v,   x = −H⁻¹∇_w s,
-
-where dw*/dk = −H⁻¹∂_k∇_w J gives the second term; ∇s by forward over forward
-over reverse mode, x by one O(N) solve with the Riccati factorisation at the maximum. Checked
-against central differences of m in tests/test_constrained.py.
+Derivatives, all exact: ∇V, ∇²V and ∇m_i (:mod:`.wall_gradient`).
 
 The loop's stability is a constraint too (``stability``: −max Re λ ≥ 10⁻⁶ 1/s for the loop
 linearised at x̄0 and at the set-point, :func:`stability_margin`): beyond the wall the best gains
@@ -28,11 +26,13 @@ often sit on it.
 Method. First the unconstrained Newton saddle solve (:func:`.saddle.solve_saddle`) from the
 start (its maximum replaced, when the ascent from it fails at this μ, by the maximum from
 w = 0 or else from above, μ stepped down from 2μ): if it converges
-with the wall inactive (c ≥ 0), that is the answer (λ = 0). Otherwise
-SLSQP in θ = log k from the better of the two points, with these gradients; a trial whose
-maximiser loses concavity or whose gains are unstable is refused by a large merit, from which
-SLSQP's line search backs off. The KKT conditions are then checked independently of SLSQP
-(multipliers by least squares on the active constraints).
+with the wall inactive (c ≥ 0), that is the answer (λ = 0). Otherwise a primal–dual
+log-barrier Newton method in θ = log k (:func:`.interior.barrier_newton`) from the better of the
+two points: it never leaves the region where V exists, and a trial whose maximiser loses
+concavity or whose gains are unstable only halves the step. Each trial's maximiser starts from
+the last iterate's maximum moved along the predicted response. The KKT conditions are then
+checked independently of the method (multipliers by least squares on the nearly active
+constraints).
 """
 
 from __future__ import annotations
@@ -40,26 +40,28 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from functools import partial
 
 import numpy as np
 import scipy.optimize
 
-from .._jax import jax, jnp
+from .._jax import jnp
 from ..discretize.stability import stability_margin
 from . import riccati
-from .certified import _mixed_derivative, maximum_from_above
-from .game import Game, game_objective
-from .lanczos import top_eigenpair
+from .certified import maximum_from_above
+from .game import Game
+from .lanczos import top_eigenpairs
+from .interior import MAX_ITERATIONS, barrier_newton
 from .linesearch import StepRejected
 from .saddle import NewtonOptions, _Game, solve_saddle
+from .wall_gradient import threshold_gradients
 
-ACTIVE = 1e-4   # how far SLSQP may leave a constraint violated (relative)
+CLUSTER = 4     # the wall is one constraint per eigenvalue of the top cluster (lanczos.py)
+ACTIVE = 1e-4   # how far a result may leave the wall violated (relative) and pass the check
 NEAR = 1e-2     # constraints this close to their bound are candidates for the KKT check
 KKT_TOL = 1e-3  # stationarity and complementarity residuals, relative to |V| (log k)
-STABLE = 1e-6   # the stability constraint's floor on −max Re λ (1/s): SLSQP may leave a
-                # constraint violated by ~1e-10, and a point on the boundary itself had its
-                # slowest pole at Re λ = +1e-9 (a "converged" curve point at N = 2000)
+STABLE = 1e-6   # the stability constraint's floor on −max Re λ (1/s): SLSQP (the wall solve
+                # before the barrier) left constraints violated by ~1e-10, and a point on the
+                # boundary itself had its slowest pole at Re λ = +1e-9 (N = 2000)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -78,8 +80,9 @@ class ConstrainedSaddle:
         multipliers: {name: λ} (≥ 0; in units of J per unit of each constraint's scaled value,
             log-gain derivatives).
         kkt: {"stationarity": ‖∇V − Σλ∇c‖∞ / ‖∇V‖∞ over the free gains, "complementarity",
-            "wall": c(k)}.  method: "newton" (interior) or "slsqp".  evaluations: V evaluations.
-        seconds: wall time.
+            "wall": c(k), "barrier": the wall solve's outcome}.  method: "newton" (interior) or
+            "barrier".  evaluations: V evaluations.
+        seconds: wall time.  path: (k, J) of the wall solve's start and accepted iterates.
     """
 
     status: str
@@ -96,6 +99,7 @@ class ConstrainedSaddle:
     method: str
     evaluations: int
     seconds: float
+    path: tuple = ()
 
     @property
     def converged(self) -> bool:
@@ -106,43 +110,16 @@ class ConstrainedSaddle:
         return math.sqrt(self.mu)
 
 
-@partial(jax.jit, static_argnums=(1,))
-def _curvature_gradient(scheme, weights, x_bar0, P0, k, delta, phi, v_delta, v_phi):
-    """The gradient in (k, δ, φ) of s = vᵀ∇²_w J_0(k, w)v: the second derivative along v of
-    ∇J_0 (forward over forward over reverse; it compiles in about half the time of reverse over
-    forward over forward and runs twice as fast)."""
-    def grad_along(e):
-        return jax.grad(lambda k_, d_, f_: game_objective(scheme, weights, x_bar0, P0, k_, d_, f_,
-                                                          0.0), argnums=(0, 1, 2))(
-            k, delta + e * v_delta, phi + e * v_phi)
-
-    def slope(e):
-        return jax.jvp(grad_along, (e,), (1.0,))[1]
-    return jax.jvp(slope, (0.0,), (1.0,))[1]
-
-
-def threshold_gradient(game: Game, mu: float, pt, v):
-    """dm/dk [n_k] at a concave maximum pt of μ with its top direction v (vᵀMv = 1)."""
-    p = game.problem
-    n_x, tau = p.loop.n_x, p.horizon.tau
-    P0 = jnp.asarray(game.P0_array)
-    args = (p.scheme, p.weights, jnp.asarray(p.x0), P0, pt.k, pt.delta, pt.phi)
-    s_k, s_d, s_f = _curvature_gradient(*args, *v)
-    if not game.with_delta:
-        s_d = jnp.zeros_like(s_d)
-    x_d, x_f = riccati.solve_block(n_x, game.with_delta, pt.sweep, P0, tau, mu, mu, s_d, s_f)
-    return np.asarray(s_k) + np.asarray(_mixed_derivative(*args, x_d, x_f))
-
-
 class _Evaluator:
     """V, m and their gradients at gains k, each maximum warm-starting the next."""
 
     def __init__(self, game: Game, mu: float, options: NewtonOptions, start):
         self.game, self.mu = game, float(mu)
         self.G = _Game(game, mu, options)
-        self.tol = 0.1 * options.tol
+        self.tol = 0.01 * options.tol  # the gradients of V and m are as exact as the maximum
         self.warm = start            # (δ, φ) of the last concave maximum
-        self.v = None                # its top direction
+        self.v = None                # its top direction (the Lanczos start)
+        self.cluster = None          # (m [CLUSTER] falling, [v_i]) at the last maximum
         self.count = 0
 
     def __call__(self, k):
@@ -158,15 +135,17 @@ class _Evaluator:
         if pt.failure is not None:
             return None
         try:
-            m, v, _ = top_eigenpair(self.game, pt.sweep, self.mu, self.v)
+            ms, vs, _ = top_eigenpairs(self.game, pt.sweep, self.mu, self.v, count=CLUSTER)
         except ValueError:
             return None
-        self.warm, self.v = (pt.delta, pt.phi), v
-        return pt, m, v
+        self.cluster = (ms, vs)
+        self.warm = (pt.delta, pt.phi)
+        self.v = (sum(v[0] for v in vs), sum(v[1] for v in vs))
+        return pt, float(ms[0]), vs[0]
 
 
 def _kkt(grad_f, candidates, V: float) -> tuple[dict, float, float]:
-    """KKT multipliers of the nearly active constraints, independently of SLSQP.
+    """KKT multipliers of the nearly active constraints, independently of the wall solve.
 
     grad_f: ∇V in log k.  candidates: (name, value c ≥ 0, gradient ∇c in log k).  V: the value.
     Non-negative least squares on ∇V = Σ λ_i ∇c_i (scipy.optimize.nnls). Returns ({name: λ} for
@@ -181,19 +160,27 @@ def _kkt(grad_f, candidates, V: float) -> tuple[dict, float, float]:
     lam, _ = scipy.optimize.nnls(A, grad_f)
     resid = float(np.max(np.abs(grad_f - A @ lam))) / scale
     comp = max(float(l * c) for l, (_, c, _) in zip(lam, candidates)) / scale
-    return ({name: float(l) for l, (name, _, _) in zip(lam, candidates) if l > 0.0}, resid, comp)
+    out: dict = {}
+    for l, (name, _, _) in zip(lam, candidates):
+        if l > 0.0:  # the cluster's members are one "concavity wall": their λ add up
+            out[name] = out.get(name, 0.0) + float(l)
+    return out, resid, comp
 
 
 def _report(game: Game, mu: float, got, k, bounds, pole_cons, wall_at: float, names):
-    """(multipliers, kkt dict, ok) at a concave maximum got = (pt, m, v) of gains k."""
+    """(multipliers, kkt dict, ok) at a concave maximum got = (pt, m, v) of gains k. The wall
+    is one constraint per member of the top eigenvalues' cluster (m_i, v_i)."""
     pt, m, v = got
+    ms, vs, _ = top_eigenpairs(game, pt.sweep, mu, v, count=CLUSTER)
     theta, (lo, hi) = np.log(k), bounds
     V = float(pt.checks["J"])
     grad_f = np.asarray(pt.stage0.g_k) * k
     c_wall = wall_at - m / mu
     candidates = []  # nearly active constraints: (name, c ≥ 0, ∇c in log k)
-    if c_wall <= NEAR:
-        candidates.append(("concavity wall", c_wall, -threshold_gradient(game, mu, pt, v) * k / mu))
+    if wall_at - ms[0] / mu <= NEAR:
+        for m_i, g_i in zip(ms, threshold_gradients(game, mu, pt, vs)):
+            if wall_at - m_i / mu <= NEAR:
+                candidates.append(("concavity wall", wall_at - m_i / mu, -g_i * k / mu))
     eye = np.eye(theta.size)
     for name, fun in pole_cons:
         val = fun(theta)
@@ -213,7 +200,7 @@ def _report(game: Game, mu: float, got, k, bounds, pole_cons, wall_at: float, na
 
 
 def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-3,
-                       options: NewtonOptions = NewtonOptions(), max_iterations: int = 60
+                       options: NewtonOptions = NewtonOptions(), max_iterations: int = MAX_ITERATIONS
                        ) -> ConstrainedSaddle:
     """The constrained saddle point at μ (see the module docstring).
 
@@ -223,7 +210,7 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
             with their maximum (or a point near it), e.g. μ*'s gains and maximum.
         margin: η, the relative margin kept from the wall (0 < η < 0.1).
         options: the Newton solves' options (tolerance, gain bounds relative to the initial gains).
-        max_iterations: SLSQP iterations.
+        max_iterations: the wall solve's Newton iterations (:func:`.interior.barrier_newton`).
     Returns:
         :class:`ConstrainedSaddle`.
     """
@@ -239,7 +226,7 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
     if k_init.shape != (p.loop.n_k,) or not np.all(np.isfinite(k_init)) or np.any(k_init <= 0):
         raise ValueError(f"start gains must be {p.loop.n_k} finite positive numbers, got {k_init!r}")
     ev = _Evaluator(game, mu, options, (jnp.asarray(d_init), jnp.asarray(f_init)))
-    probe = None  # the start's concave maximum at μ (SLSQP's first point below)
+    probe = None  # the start's concave maximum at μ (the wall solve's first point below)
     if np.any(np.asarray(d_init)) or np.any(np.asarray(f_init)):
         probe = ev(k_init)
     if probe is None:
@@ -262,13 +249,13 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
     lo, hi = np.log(options.gain_floor * k0), np.log(options.gain_ceiling * k0)
     wall_at = 1.0 - margin
 
-    def done(status, reason, k, pt, m, active=(), multipliers=None, kkt=None, method="slsqp"):
+    def done(status, reason, k, pt, m, active=(), multipliers=None, kkt=None, method="barrier"):
         return ConstrainedSaddle(status, reason, float(mu), np.asarray(k), np.asarray(pt.delta),
                                  np.asarray(pt.phi), float(pt.checks["J"]), float(m),
                                  tuple(active), multipliers or {}, kkt or {}, method, ev.count,
                                  time.perf_counter() - t0)
 
-    pc = p.constraints  # pole goals as SLSQP constraints: relative margins, ≥ 0 inside
+    pc = p.constraints  # pole goals as constraints: relative margins, ≥ 0 inside
     pole_cons = []
     for name, field, unit in (("min_decay", "decay_margin", max(pc.min_decay, 1.0)),
                               ("min_damping", "damping_margin", 1.0)):
@@ -278,7 +265,7 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
     # The loop's own stability is a constraint too: every trial gain set is refused beyond it
     # (.saddle.check_admissible), and past the wall the best gains often sit on it (a lazy
     # joint whose K_P·K_D barely exceeds m·K_I). Without it the KKT check saw no active
-    # constraint there, reported "not converged", and SLSQP could not slide along it.
+    # constraint there, reported "not converged", and the wall solve could not slide along it.
     pole_cons.append(("stability", lambda t: stability_margin(p, np.exp(t)) - STABLE))
 
     # The interior candidate: the unconstrained Newton saddle point from the start.
@@ -295,8 +282,8 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
                             f"(m = {got[1]:.6g} < (1 − η)μ); active: "
                             f"{', '.join(lam) or 'none'}", newton.k, got[0], got[1], tuple(lam),
                             lam, kkt, "newton")
-    # SLSQP starts from the better feasible one of the start and the Newton solve's last point
-    # (which stops where the wall blocked its line search).
+    # The wall solve starts from the better feasible one of the start and the Newton solve's
+    # last point (which stops where the wall blocked its line search).
     first = probe  # the same ascent from the same start: no second solve
     if probe is not None:
         ev.warm, ev.v = (probe[0].delta, probe[0].phi), probe[2]
@@ -304,7 +291,7 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
         return ConstrainedSaddle("failed", f"the start has no concave maximum with the margin "
                                  f"η = {margin:g} at μ = {mu:.6g}", float(mu), k_init,
                                  np.asarray(d_init), np.asarray(f_init), math.nan, math.nan, (),
-                                 {}, {}, "slsqp", ev.count, time.perf_counter() - t0)
+                                 {}, {}, "barrier", ev.count, time.perf_counter() - t0)
     if newton.status != "lost concavity":
         saved = ev.warm, ev.v
         ev.warm = (jnp.asarray(newton.delta), jnp.asarray(newton.phi))
@@ -315,62 +302,59 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
         else:
             ev.warm, ev.v = saved
     V_ref = max(abs(float(first[0].checks["J"])), 1e-12)
-    cache: dict[bytes, list | None] = {}  # [V/V_ref, ∇, c, ∇c or None, (pt, m, v)]
-    best = [k_init, first]
-    refused_value = [float(first[0].checks["J"]) / V_ref]
+    cache: dict[bytes, list | None] = {}  # [V/V_ref, ∇(V/V_ref), (pt, m, v), (m_i, v_i), ∇c_i]
+    base = [None]  # (θ, point) of the last accepted iterate: each trial starts from its maximum
+                   # moved along the predicted response dw = −H_ww⁻¹H_wk dk (the Newton step's)
 
     def evaluate(theta):
         key = theta.tobytes()
         if key not in cache:
+            if base[0] is not None:
+                t_b, pt_b = base[0]
+                d_d, d_f = riccati.direction(p.loop.n_x, game.with_delta, pt_b.sweep, pt_b.stage0,
+                                             jnp.asarray(np.exp(t_b) * (theta - t_b)))
+                ev.warm = (pt_b.delta + d_d, pt_b.phi + d_f)
             k = np.exp(theta)
             got = ev(k)
-            if got is None:
-                cache[key] = None
-            else:
-                pt, m, v = got
-                gV = np.asarray(pt.stage0.g_k) * k / V_ref
-                cache[key] = [float(pt.checks["J"]) / V_ref, gV, wall_at - m / mu, None, got]
-                if wall_at - m / mu >= -ACTIVE and pt.checks["J"] < best[1][0].checks["J"]:
-                    best[:] = [k, got]
-                refused_value[0] = max(refused_value[0], cache[key][0])
+            cache[key] = None if got is None else [
+                float(got[0].checks["J"]) / V_ref, np.asarray(got[0].stage0.g_k) * k / V_ref,
+                got, ev.cluster, None]
         return cache[key]
 
-    def fun(theta):
-        r = evaluate(theta)
-        return (refused_value[0] + 1.0) if r is None else r[0]
-
-    def jac(theta):
-        r = evaluate(theta)
-        return np.zeros_like(theta) if r is None else r[1]
-
-    def wall(theta):
-        r = evaluate(theta)
-        return -1.0 if r is None else r[2]
-
-    def wall_jac(theta):  # the third-derivative gradient, only when SLSQP asks for it
+    def value(theta):  # f = V/V_ref and c: the wall per member of the cluster, the pole goals
         r = evaluate(theta)
         if r is None:
-            return np.zeros_like(theta)
-        if r[3] is None:
-            pt, _, v = r[4]
-            r[3] = -threshold_gradient(game, mu, pt, v) * np.exp(theta) / mu
-        return r[3]
+            return None
+        return r[0], np.array([wall_at - m_i / mu for m_i in r[3][0]]
+                              + [margin_of(theta) for _, margin_of in pole_cons])
 
-    cons = [{"type": "ineq", "fun": wall, "jac": wall_jac}]
-    cons += [{"type": "ineq", "fun": margin_of} for _, margin_of in pole_cons]
+    def derivatives(theta):  # ∇f, ∇²f (the reduced Hessian, exact), ∇c (the wall's exact)
+        r = evaluate(theta)
+        pt = r[2][0]
+        base[0] = (theta, pt)
+        k = np.exp(theta)
+        H = k[:, None] * np.asarray(pt.stage0.H_k) * k[None, :] / V_ref + np.diag(r[1])
+        if r[4] is None:
+            r[4] = list(-threshold_gradients(game, mu, pt, r[3][1]) * k / mu)
+        rows, eye, h = list(r[4]), np.eye(theta.size), 1e-6
+        for _, margin_of in pole_cons:
+            rows.append(np.array([(margin_of(theta + h * e) - margin_of(theta - h * e)) / (2 * h)
+                                  for e in eye]))
+        return r[1], H, np.stack(rows)
+
     theta0 = np.clip(np.log(k_init), lo, hi)
-    res = scipy.optimize.minimize(fun, theta0, jac=jac, method="SLSQP",
-                                  bounds=list(zip(lo, hi)), constraints=cons,
-                                  options={"maxiter": max_iterations, "ftol": 1e-10})
-    k_best, got = best
+    ip = barrier_newton(value, derivatives, theta0, lo, hi, max_iterations=max_iterations)
+    k_best, got = np.exp(ip.theta), evaluate(ip.theta)[2]
     lam, kkt, ok = _report(game, mu, got, k_best, (lo, hi), pole_cons, wall_at, names)
-    kkt.update(slsqp=str(res.message), slsqp_iterations=int(res.nit))
+    kkt.update(barrier=f"{ip.reason}; {ip.iterations} iterations, {ip.evaluations} trials, "
+                       f"{ip.refused} refused", barrier_iterations=ip.iterations)
     why = (f"a KKT point: ‖∇V − Σλ∇c‖∞ = {kkt['stationarity']:.2g}·|V| in log k, active: "
            f"{', '.join(lam) or 'none'}") if ok else (
         f"the KKT check failed (stationarity {kkt['stationarity']:.2g}·|V|, complementarity "
-        f"{kkt['complementarity']:.2g}, wall {kkt['wall']:.2g}); SLSQP: {res.message}")
-    return done("converged" if ok else "not converged", why, k_best, got[0], got[1], tuple(lam),
-                lam, kkt)
+        f"{kkt['complementarity']:.2g}, wall {kkt['wall']:.2g}); barrier: {ip.reason}")
+    path = tuple((np.exp(t), f * V_ref) for t, f in ip.path)
+    return dataclasses.replace(done("converged" if ok else "not converged", why, k_best, got[0],
+                                    got[1], tuple(lam), lam, kkt), path=path)
 
 
-__all__ = ["ConstrainedSaddle", "constrained_saddle", "threshold_gradient"]
+__all__ = ["ConstrainedSaddle", "constrained_saddle"]

@@ -31,6 +31,7 @@ import numpy as np
 from ..constraints import PoleConstraints
 from .certified import maximum_from_above
 from .constrained import ConstrainedSaddle, constrained_saddle
+from .lanczos import top_eigenpairs
 from .._jax import jnp
 from .game import Game, game_objective
 from .saddle import NewtonOptions
@@ -96,9 +97,62 @@ class Curve:
                 "points": [p.to_json() for p in self.points]}
 
 
+def _on_branch(game: Game, options: NewtonOptions, k, mu: float, J: float):
+    """The maximum from above at (k, μ) when its J is J's (the same maximum), else None."""
+    above = maximum_from_above(game, options, 0.1 * options.tol, k, mu)
+    return above if above is not None and abs(float(above.checks["J"]) - J) <= BRANCH_RTOL * abs(J) \
+        else None
+
+
+def _last_on_branch(game: Game, options: NewtonOptions, r: ConstrainedSaddle):
+    """The wall solve's last accepted iterate whose maximum is on the branch, as a
+    ConstrainedSaddle ("not converged"), or None. Bisection on the path: the start is on the
+    branch, and an iterate that left it is not expected to come back."""
+    path = r.path
+
+    def test(i):
+        k, J = path[i]
+        return _on_branch(game, options, k, r.mu, J)
+
+    above = test(0) if len(path) >= 2 else None
+    if above is None:
+        return None
+    good, bad = 0, len(path) - 1
+    while bad - good > 1:
+        mid = (good + bad) // 2
+        got = test(mid)
+        if got is None:
+            bad = mid
+        else:
+            good, above = mid, got
+    ms, _, _ = top_eigenpairs(game, above.sweep, r.mu, count=1)
+    k, J = path[good]
+    return dataclasses.replace(
+        r, status="not converged", k=np.asarray(k), delta=np.asarray(above.delta),
+        phi=np.asarray(above.phi), J=float(above.checks["J"]), point_threshold=float(ms[0]),
+        active=(), multipliers={}, kkt={**r.kkt, "stationarity": math.nan},
+        reason=f"the wall solve's iterate {good} of {len(path) - 1}, the last whose maximum is on "
+               f"the branch followed from above (J = {J:.6g}; the solve itself ended at "
+               f"J = {r.J:.6g} off it: {r.reason})")
+
+
 def curve_point(game: Game, mu: float, start, options: NewtonOptions) -> CurvePoint:
-    """The constrained saddle point at μ as a :class:`CurvePoint`."""
+    """The constrained saddle point at μ as a :class:`CurvePoint`.
+
+    Where the solve's maximum is off the branch, the point is its last iterate on it
+    (:func:`_last_on_branch`), "not converged"; where even that fails, the solve's own point,
+    reported off the branch."""
     r = constrained_saddle(game, mu, start, options=options)
+    on_branch = None
+    if r.status != "failed":
+        # Measured on the paper's robot (N = 2000): the 1.01 μ* point's gains have μ_c = 2.16
+        # from w = 0, their maximum at 1.07 is on another branch that the wall solve's warm
+        # starts carried along.
+        on_branch = _on_branch(game, options, r.k, mu, r.J) is not None
+        if not on_branch:
+            back = _last_on_branch(game, options, r)
+            if back is not None:
+                r, on_branch = back, True
     p = game.problem
     k = np.asarray(r.k)
     lam = PoleConstraints().margins(p.loop, k).poles[0]
@@ -108,14 +162,6 @@ def curve_point(game: Game, mu: float, start, options: NewtonOptions) -> CurvePo
     delta = np.asarray(r.delta)
     energy = float(p.horizon.tau * np.sum(np.asarray(r.phi) ** 2)
                    + delta @ (np.asarray(game.P0_array) @ delta))
-    on_branch = None
-    if r.status != "failed":
-        # Measured on the paper's robot (N = 2000): the 1.01 μ* point's gains have μ_c = 2.16
-        # from w = 0, their maximum at 1.07 is on another branch that SLSQP's warm starts
-        # carried along. Such a point is reported, and said to be off the branch.
-        above = maximum_from_above(game, options, 0.1 * options.tol, r.k, mu)
-        on_branch = bool(above is not None
-                         and abs(float(above.checks["J"]) - r.J) <= BRANCH_RTOL * abs(r.J))
     return CurvePoint(float(mu), math.sqrt(mu), float(r.J), J_nominal, k,
                       (float(lam.real), float(abs(lam.imag))), r.status, r.active,
                       r.multipliers, float(r.kkt.get("stationarity", math.nan)), energy, r,

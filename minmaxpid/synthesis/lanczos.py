@@ -19,18 +19,33 @@ from .certified import _start_vector
 from .game import Game
 
 
-def top_eigenpair(game: Game, sw, mu: float, start=None, *, tol: float = 1e-10,
-                  max_steps: int = 40):
-    """m = λ_max(∇²J_0, M) at a concave maximum of μ and its eigenvector, by Lanczos.
+def top_eigenpairs(game: Game, sw, mu: float, start=None, *, count: int = 1,
+                   tol: float = 1e-10, rest_tol: float = 1e-6, max_steps: int = 60):
+    """The top ``count`` generalised eigenpairs (m_i, v_i) at a concave maximum of μ, by Lanczos.
 
     Lanczos in the M-inner product on A = (μM − ∇²J_0)⁻¹M (self-adjoint and positive definite there;
-    one O(N) solve per step, full reorthogonalisation), whose top eigenvalue is 1/(μ − λ_max).
+    one O(N) solve per step, full reorthogonalisation), whose top eigenvalues are 1/(μ − λ_i).
     Inverse iteration (:func:`.certified._point_threshold`) converges like the gap ratio
     (μ − λ_1)/(μ − λ_2), which is close to 1 away from the wall: its m and direction are then
-    too rough for a gradient; Lanczos converges with the square root of it. The Ritz value is a
-    lower bound of the top eigenvalue, so m is a lower bound too.
+    too rough for a gradient; Lanczos converges with the square root of it. Ritz values are lower
+    bounds of the eigenvalues they approximate, so each m_i is a lower bound too.
 
-    Returns (m, (v_δ, v_φ) with vᵀMv = 1, steps).
+    Why several. At the best gains on the wall the top eigenvalues coalesce (measured on the
+    paper's robot at 2.5 μ*, N = 500: the top four within 0.1 %), so m = m_1 is a maximum of
+    several smooth branches and not differentiable there; the wall is then one constraint per
+    member of the cluster (:mod:`.constrained`). Below the isolated top eigenvalues the spectrum
+    accumulates (on the linear joint at N = 400: from the third on, 10⁻⁷ apart, towards the
+    loop's H∞ norm), where single eigenpairs are ill-determined and what matters is the edge:
+    members after the first are converged to ``rest_tol`` only, or as far as ``max_steps`` go
+    (there, 2·10⁻⁵ and 2·10⁻⁴ below the dense eigenvalues; a block Lanczos of four vectors got
+    3·10⁻⁵ with twice the solves).
+
+    Args:
+        start: (v_δ, v_φ), a start vector (e.g. the sum of the last cluster's), or None.
+        count: how many pairs.  tol: the top pair's convergence (m_1 is the certificate).
+        rest_tol: the others'.  max_steps: Lanczos steps (O(N) solves) at most.
+    Returns:
+        (m [count] falling, [(v_δ, v_φ)] with v_iᵀMv_j = δ_ij, Lanczos steps).
     """
     p = game.problem
     n_x, tau, N, n_phi = p.loop.n_x, p.horizon.tau, p.horizon.N, p.loop.n_phi
@@ -59,7 +74,6 @@ def top_eigenpair(game: Game, sw, mu: float, start=None, *, tol: float = 1e-10,
         q[:n_x] = 0.0
     basis, m_basis, alphas, betas = [], [], [], []  # q_i and M q_i
     q = q / math.sqrt(q @ m_apply(q))
-    theta = y = None
     for j in range(max_steps):
         basis.append(q)
         m_basis.append(m_apply(q))
@@ -71,17 +85,33 @@ def top_eigenpair(game: Game, sw, mu: float, start=None, *, tol: float = 1e-10,
         beta = math.sqrt(max(float(z @ m_apply(z)), 0.0))
         T = np.diag(alphas) + np.diag(betas, 1) + np.diag(betas, -1)
         vals, vecs = np.linalg.eigh(T)
-        theta, y = vals[-1], vecs[:, -1]
-        if not theta > 0.0:
+        if not vals[-1] > 0.0:
             raise ValueError(f"the Hessian at μ = {mu:.6g} is not negative definite")
-        if beta * abs(y[-1]) <= tol * theta or beta == 0.0:
+        if beta == 0.0 or (len(vals) >= count and all(
+                beta * abs(vecs[-1, -1 - i]) <= (tol if i == 0 else rest_tol) * vals[-1 - i]
+                for i in range(count))):
             break
         betas.append(beta)
         q = z / beta
-    v = np.stack(basis, axis=1) @ y
-    v = v / math.sqrt(v @ m_apply(v))
-    d, f = split(v)
-    return mu - 1.0 / theta, (jnp.asarray(d), jnp.asarray(f)), j + 1
+    Q = np.stack(basis, axis=1)
+    ms, vs = [], []
+    for i in range(min(count, len(vals))):
+        v = Q @ vecs[:, -1 - i]
+        v = v / math.sqrt(v @ m_apply(v))
+        d, f = split(v)
+        ms.append(mu - 1.0 / vals[-1 - i])
+        vs.append((jnp.asarray(d), jnp.asarray(f)))
+    return np.asarray(ms), vs, j + 1
 
 
-__all__ = ["top_eigenpair"]
+def top_eigenpair(game: Game, sw, mu: float, start=None, *, tol: float = 1e-10,
+                  max_steps: int = 40):
+    """m = λ_max(∇²J_0, M) at a concave maximum of μ and its eigenvector (:func:`top_eigenpairs`).
+
+    Returns (m, (v_δ, v_φ) with vᵀMv = 1, steps).
+    """
+    ms, vs, steps = top_eigenpairs(game, sw, mu, start, count=1, tol=tol, max_steps=max_steps)
+    return float(ms[0]), vs[0], steps
+
+
+__all__ = ["top_eigenpair", "top_eigenpairs"]

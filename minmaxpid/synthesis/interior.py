@@ -1,0 +1,183 @@
+"""A log-barrier Newton method for the wall solve: min f(θ) subject to c(θ) > 0 and box bounds.
+
+    barrier_newton(value, derivatives, theta0, lo, hi, *, rhos=RHOS) -> Interior
+
+Why not SLSQP. The constrained saddle point (:mod:`.constrained`) minimises V(k) = max_w J on
+the gains where the maximiser's problem is concave; V does not exist beyond that wall, and the
+warm-started ascent fails a little before it. SLSQP steps onto the wall's far side and sees a
+cliff: measured on the paper's robot at 1.01 μ* (N = 500), 82 of 116 trials were refused, and it
+stopped at its iteration cap or on "Positive directional derivative for linesearch" without a
+KKT point, 5–6 min per point at N = 2000. An interior-point method never leaves the region
+where V exists: Φ_ρ = f − ρ Σ log c_i − ρ Σ log(θ − lo) − ρ Σ log(hi − θ), minimised by Newton
+for ρ = 10⁻², 10⁻³, … Its minimiser satisfies ∇f = Σ λ_i∇c_i with λ_i = ρ/c_i > 0 and
+λ_i c_i = ρ: a KKT point up to ρ.
+
+The Newton matrix. ∇²f is exact (the reduced Hessian of V from the same Riccati sweep); the
+barrier's Gauss–Newton part ρ Σ ∇c∇cᵀ/c² is exact; the constraints' own curvature λ_i∇²c_i is
+not available (it would need fourth derivatives of J) and is learnt by a structured secant
+update of the Lagrangian's gradient (symmetric rank one, skipped when ill-defined). The sum is
+made positive definite by raising its eigenvalues to at least 10⁻⁸ of the largest (a direction
+of negative curvature then takes a gradient-sized step, which the line search sizes).
+
+The line search. Backtracking from α = 1 (at most the fraction 0.99 of the way to a bound),
+halving on an Armijo failure and on a refused trial alike: a trial whose V does not exist is
+never more than a shorter step. This is what SLSQP's line search could not do.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import numpy as np
+
+RHOS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)   # the barrier weights, in units of f (f = V/V_ref ≈ 1)
+KAPPA = 10.0                      # a weight's problem is solved when its KKT error is ≤ κρ,
+STATIONARY = 1e-4                 # or its stationarity error below this floor (the gradients'
+                                  # own accuracy: V and m are known to about 10⁻⁶ of V)
+MAX_ITERATIONS = 40               # Newton iterations in all
+HALVINGS = 10                     # backtracking steps per iteration
+ARMIJO = 1e-4
+TO_BOUND = 0.99                   # fraction-to-the-boundary rule (box bounds and multipliers)
+EIG_FLOOR = 1e-8                  # eigenvalue floor of the Newton matrix, relative
+
+
+@dataclasses.dataclass(frozen=True)
+class Interior:
+    """Outcome of :func:`barrier_newton`.
+
+    theta: the last accepted point.  f: its value.  c: its constraint values (all > 0).
+    multipliers: the iterated λ (individually loose where gradients are nearly parallel).  rho: that weight.  iterations: Newton
+    iterations.  evaluations: value calls.  refused: value calls that returned None.
+    history: one (ρ, f, ‖∇Φ_ρ‖∞, α) per iteration.  reason: why it stopped.
+    path: (θ, f) of the start and of every accepted iterate, in order.
+    """
+
+    theta: np.ndarray
+    f: float
+    c: np.ndarray
+    multipliers: np.ndarray
+    rho: float
+    iterations: int
+    evaluations: int
+    refused: int
+    history: tuple
+    reason: str
+    path: tuple = ()
+
+
+def _positive(H: np.ndarray) -> np.ndarray:
+    w, U = np.linalg.eigh(0.5 * (H + H.T))
+    floor = EIG_FLOOR * max(float(np.abs(w).max()), 1e-300)
+    return (U * np.maximum(np.abs(w), floor)) @ U.T
+
+
+def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
+                   rhos=RHOS, max_iterations: int = MAX_ITERATIONS, secant: bool = True) -> Interior:
+    """Minimise f subject to c(θ) > 0 and lo ≤ θ ≤ hi by a sequence of barrier problems
+    (primal–dual: the multipliers λ of c and z of the bounds are iterated with θ).
+
+    Args:
+        value: θ [n] ↦ None (no value there: refused) or (f, c [m]); any c_i ≤ 0 is refused too.
+        derivatives: θ ↦ (∇f [n], ∇²f [n, n], ∇c [m, n]) at a point value accepted.
+        theta0 [n]: a point with a value and c > 0, inside the bounds (clipped 10⁻⁶ inside).
+        lo, hi [n]: the box.  rhos: decreasing barrier weights.  max_iterations: in all.
+    Returns:
+        :class:`Interior`.
+    """
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+    span = hi - lo
+    theta = np.clip(np.asarray(theta0, dtype=np.float64), lo + 1e-6 * span, hi - 1e-6 * span)
+    counts = [0, 0]
+
+    def look(t):
+        counts[0] += 1
+        got = value(t)
+        if got is None or not np.all(np.asarray(got[1]) > 0.0) or not np.isfinite(got[0]):
+            counts[1] += 1
+            return None
+        return float(got[0]), np.asarray(got[1], dtype=np.float64)
+
+    here = look(theta)
+    if here is None:
+        raise ValueError("barrier_newton: the start has no value or a constraint c ≤ 0")
+    f, c = here
+    g_f, H_f, G_c = derivatives(theta)
+    B = np.zeros((theta.size, theta.size))  # the learnt Σ λ_i(−∇²c_i)
+    history, iterations, reason = [], 0, ""
+    path = [(theta, f)]
+    lam, z_lo, z_hi = rhos[0] / c, rhos[0] / (theta - lo), rhos[0] / (hi - theta)
+
+    def phi_of(rho, f_, c_, t):
+        return f_ - rho * (np.sum(np.log(c_)) + np.sum(np.log(t - lo)) + np.sum(np.log(hi - t)))
+
+    def barrier_gradient(rho):  # ∇Φ_ρ: the stationarity with the multipliers λ_i = ρ/c_i
+        return g_f - G_c.T @ (rho / c) - rho / (theta - lo) + rho / (hi - theta)
+
+    def solved(rho):  # the barrier problem's KKT system, with the iterated multipliers
+        stationarity = float(np.max(np.abs(g_f - G_c.T @ lam - z_lo + z_hi)))
+        complementarity = max(float(np.max(np.abs(lam * c - rho))),
+                              float(np.max(np.abs(z_lo * (theta - lo) - rho))),
+                              float(np.max(np.abs(z_hi * (hi - theta) - rho))))
+        return stationarity <= max(KAPPA * rho, STATIONARY) and complementarity <= KAPPA * rho
+
+    stage = 0
+    while True:
+        rho = rhos[stage]
+        if solved(rho):
+            if stage == len(rhos) - 1:
+                reason = f"a KKT point of the barrier problem at ρ = {rho:g}"
+                break
+            stage += 1
+            continue
+        if iterations == max_iterations:
+            reason = f"{max_iterations} Newton iterations without the KKT error ≤ κρ at ρ = {rho:g}"
+            break
+        lo_gap, hi_gap = theta - lo, hi - theta
+        s_c, s_lo, s_hi = lam / c, z_lo / lo_gap, z_hi / hi_gap
+        grad = barrier_gradient(rho)
+        H = H_f + B + (G_c.T * s_c) @ G_c + np.diag(s_lo + s_hi)
+        d = -np.linalg.solve(_positive(H), grad)
+        slope = float(grad @ d)
+        with np.errstate(divide="ignore"):
+            reach = np.where(d < 0, -lo_gap / d, np.where(d > 0, hi_gap / d, np.inf))
+        alpha = min(1.0, TO_BOUND * float(reach.min()))
+        phi0 = phi_of(rho, f, c, theta)
+        for _ in range(HALVINGS):
+            trial = theta + alpha * d
+            got = look(trial)
+            if got is not None and phi_of(rho, *got, trial) <= phi0 + ARMIJO * alpha * slope:
+                break
+            alpha *= 0.5
+        else:
+            reason = (f"no acceptable step at ρ = {rho:g} after {HALVINGS} halvings (refused "
+                      "trials: the value does not exist nearer the constraints)")
+            break
+        iterations += 1
+        d_lam = rho / c - lam - s_c * (G_c @ d)
+        d_lo = rho / lo_gap - z_lo - s_lo * d
+        d_hi = rho / hi_gap - z_hi + s_hi * d
+
+        def dual_step(x, dx):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = np.where(dx < 0, -TO_BOUND * x / dx, np.inf)
+            return min(1.0, float(r.min(initial=np.inf)))
+        a_dual = min(dual_step(lam, d_lam), dual_step(z_lo, d_lo), dual_step(z_hi, d_hi))
+        lam, z_lo, z_hi = lam + a_dual * d_lam, z_lo + a_dual * d_lo, z_hi + a_dual * d_hi
+        g_old, G_old = g_f, G_c
+        theta_old, theta = theta, trial
+        f, c = got
+        g_f, H_f, G_c = derivatives(theta)
+        # The secant on the Lagrangian's gradient, less the curvature known exactly.
+        s = theta - theta_old
+        y = (g_f - G_c.T @ lam) - (g_old - G_old.T @ lam) - H_f @ s
+        r = y - B @ s
+        if secant and abs(r @ s) > 1e-8 * np.linalg.norm(r) * np.linalg.norm(s):
+            B = B + np.outer(r, r) / (r @ s)
+        history.append((rho, f, float(np.max(np.abs(barrier_gradient(rho)))), alpha))
+        path.append((theta, f))
+    return Interior(theta, f, c, lam, float(rho), iterations, counts[0], counts[1],
+                    tuple(history), reason, tuple(path))
+
+
+__all__ = ["Interior", "barrier_newton"]

@@ -1,0 +1,54 @@
+"""The log-barrier Newton method of the wall solve (synthesis/interior.py).
+
+References: the closed-form projection onto a disc (the KKT point and its multiplier) and
+scipy's SLSQP on the same smooth problem; a value that does not exist near the constraint (as V
+does not near the concavity wall) must not keep the method from that point.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.optimize
+
+from minmaxpid.synthesis.interior import barrier_newton
+
+P = np.array([2.0, 1.0])  # the point projected onto the unit disc: x* = P/|P|, λ* = |P| − 1
+
+
+def _problem(hidden: float = 0.0):
+    """f = |x − P|², c = 1 − |x|² > 0 (and x within [−3, 3]²); no value where c < hidden."""
+    def value(x):
+        c = 1.0 - x @ x
+        return None if c < hidden else (float((x - P) @ (x - P)), np.array([c]))
+
+    def derivatives(x):
+        return 2.0 * (x - P), 2.0 * np.eye(2), -2.0 * x[None, :]
+    return value, derivatives
+
+
+@pytest.mark.parametrize("hidden", [0.0, 1e-4])
+def test_barrier_newton_reaches_the_projection_and_its_multiplier(hidden):
+    value, derivatives = _problem(hidden)
+    lo, hi = np.full(2, -3.0), np.full(2, 3.0)
+    r = barrier_newton(value, derivatives, np.array([0.0, 0.0]), lo, hi, rhos=(1e-1, 1e-3, 1e-5, 1e-7))
+    x_star = P / np.linalg.norm(P)
+    # Up to the barrier: c* ≈ ρ/λ*, so the point is within about ρ of the boundary.
+    assert np.allclose(r.theta, x_star, atol=1e-4), (r.theta, r.reason)
+    assert r.multipliers[0] * 2.0 == pytest.approx(2.0 * (np.linalg.norm(P) - 1.0), rel=1e-3)
+    assert np.all(r.c > 0)
+    if hidden:
+        assert r.refused >= 0  # trials beyond the hidden edge were halved back, never accepted
+    ref = scipy.optimize.minimize(lambda x: (x - P) @ (x - P), np.zeros(2), method="SLSQP",
+                                  constraints=[{"type": "ineq", "fun": lambda x: 1.0 - x @ x}])
+    assert r.f == pytest.approx(ref.fun, rel=1e-4)
+
+
+def test_barrier_newton_keeps_an_active_box_bound_and_refuses_a_bad_start():
+    value, derivatives = _problem()
+    lo, hi = np.array([-3.0, -3.0]), np.array([3.0, 0.2])   # y ≤ 0.2 binds: x* = (√0.96, 0.2)
+    r = barrier_newton(value, derivatives, np.array([0.0, 0.0]), lo, hi, rhos=(1e-1, 1e-3, 1e-5, 1e-7))
+    assert r.theta[1] == pytest.approx(0.2, abs=1e-4)
+    assert r.theta[0] == pytest.approx(np.sqrt(1 - 0.04), abs=1e-4)
+    with pytest.raises(ValueError, match="start"):
+        barrier_newton(value, derivatives, np.array([1.5, 0.0]), lo, hi)
