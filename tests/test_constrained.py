@@ -212,3 +212,23 @@ def test_stability_margin_is_the_routh_boundary_of_a_pid_joint():
     edge = K_P * K_D / m
     assert stability_margin(p, [K_P, K_D, edge * (1 - 1e-3)]) > 0.0
     assert stability_margin(p, [K_P, K_D, edge * (1 + 1e-3)]) < 0.0
+
+
+def test_a_wall_solve_that_cannot_start_returns_the_start_with_its_check(monkeypatch):
+    """The barrier method refuses a start on a constraint (ValueError): the constrained saddle
+    returns the start's own point with the independent KKT check, never an exception."""
+    import minmaxpid.synthesis.constrained as constrained_mod
+    base = joint_game("robust")
+    pc = PoleConstraints(min_decay=0.5)
+    game = Game(base.problem.replace(constraints=pc), base.P0, base.preset)
+    k0, _ = feasible_gains(game.problem.loop, np.asarray(game.problem.k0), pc)
+    ct = certified_threshold(game, k0)
+
+    def refuse(*args, **kwargs):
+        raise ValueError("barrier_newton: the start has no value or a constraint c ≤ 0")
+    monkeypatch.setattr(constrained_mod, "barrier_newton", refuse)
+    r = constrained_saddle(game, 1.3 * ct.mu_c, (k0, ct.delta, ct.phi))
+    assert r.status == "not converged" and "could not start" in r.reason, r.reason
+    # The wall solve's start (the better of the start and Newton's last point), checked: the
+    # decay floor does not bind there, so it is no KKT point.
+    assert np.isfinite(r.J) and r.kkt["stationarity"] > 1e-3 and r.path == ()

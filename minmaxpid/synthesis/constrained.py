@@ -343,7 +343,15 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
         return r[1], H, np.stack(rows)
 
     theta0 = np.clip(np.log(k_init), lo, hi)
-    ip = barrier_newton(value, derivatives, theta0, lo, hi, max_iterations=max_iterations)
+    try:
+        ip = barrier_newton(value, derivatives, theta0, lo, hi, max_iterations=max_iterations)
+    except ValueError as exc:  # the start on or beyond a constraint (a pole goal, stability)
+        lam, kkt, ok = _report(game, mu, first, k_init, (lo, hi), pole_cons, wall_at, names)
+        return done("converged" if ok else "not converged",
+                    (f"a KKT point at the start: ‖∇V − Σλ∇c‖∞ = {kkt['stationarity']:.2g}·|V|, "
+                     f"active: {', '.join(lam) or 'none'}") if ok else
+                    f"the wall solve could not start ({exc}); the start's point", k_init,
+                    first[0], first[1], tuple(lam), lam, kkt)
     k_best, got = np.exp(ip.theta), evaluate(ip.theta)[2]
     lam, kkt, ok = _report(game, mu, got, k_best, (lo, hi), pole_cons, wall_at, names)
     kkt.update(barrier=f"{ip.reason}; {ip.iterations} iterations, {ip.evaluations} trials, "

@@ -12,12 +12,19 @@ where V exists: Φ_ρ = f − ρ Σ log c_i − ρ Σ log(θ − lo) − ρ Σ l
 for ρ = 10⁻², 10⁻³, … Its minimiser satisfies ∇f = Σ λ_i∇c_i with λ_i = ρ/c_i > 0 and
 λ_i c_i = ρ: a KKT point up to ρ.
 
+Primal–dual. The multipliers λ (and z of the box) are iterated with θ, by Newton on the
+perturbed KKT conditions λ_i c_i = ρ, so that the barrier's Gauss–Newton part of the Newton
+matrix is Σ (λ_i/c_i)∇c_i∇c_iᵀ rather than ρ Σ ∇c_i∇c_iᵀ/c_i²: after ρ falls, the steps stay
+long (projection onto a disc, tests/test_interior.py: 9 iterations against 27 for the primal
+barrier). A weight's problem counts as solved when the KKT residuals with these λ are ≤ κρ
+(the stationarity ≤ max(κρ, 10⁻⁴)).
+
 The Newton matrix. ∇²f is exact (the reduced Hessian of V from the same Riccati sweep); the
-barrier's Gauss–Newton part ρ Σ ∇c∇cᵀ/c² is exact; the constraints' own curvature λ_i∇²c_i is
-not available (it would need fourth derivatives of J) and is learnt by a structured secant
-update of the Lagrangian's gradient (symmetric rank one, skipped when ill-defined). The sum is
-made positive definite by raising its eigenvalues to at least 10⁻⁸ of the largest (a direction
-of negative curvature then takes a gradient-sized step, which the line search sizes).
+constraints' own curvature λ_i∇²c_i is not available (it would need fourth derivatives of J) and
+is learnt by a structured secant update of the Lagrangian's gradient (symmetric rank one,
+skipped when ill-defined; without it the solve at 1.3 μ* on the paper's robot ended after 22
+iterations with no acceptable step). The sum is made positive definite by its eigenvalues'
+absolute values, at least 10⁻⁸ of the largest.
 
 The line search. Backtracking from α = 1 (at most the fraction 0.99 of the way to a bound),
 halving on an Armijo failure and on a refused trial alike: a trial whose V does not exist is
