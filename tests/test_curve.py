@@ -282,7 +282,7 @@ def test_an_off_branch_point_falls_back_to_the_last_iterate_on_the_branch(monkey
         return SimpleNamespace(delta=d0, phi=f0, checks={"J": J}, sweep=None)
 
     monkeypatch.setattr(curve_mod, "_on_branch", on_branch)
-    monkeypatch.setattr(curve_mod, "top_eigenpairs", lambda *a, **kw: (np.array([0.5]), [], 1))
+    monkeypatch.setattr(curve_mod, "top_eigenpair", lambda *a, **kw: (0.5, None, 1))
     _, d0, f0 = game.zero_point(k0)
     r = ConstrainedSaddle("converged", "a KKT point", 1.0, path[-1][0], np.asarray(d0),
                           np.asarray(f0), path[-1][1], 0.9, ("concavity wall",),

@@ -37,8 +37,10 @@ def test_barrier_newton_reaches_the_projection_and_its_multiplier(hidden):
     assert np.allclose(r.theta, x_star, atol=1e-4), (r.theta, r.reason)
     assert r.multipliers[0] * 2.0 == pytest.approx(2.0 * (np.linalg.norm(P) - 1.0), rel=1e-3)
     assert np.all(r.c > 0)
-    if hidden:
-        assert r.refused >= 0  # trials beyond the hidden edge were halved back, never accepted
+    if hidden:  # the last weight's centre lies beyond the edge: trials there were refused
+        assert r.refused > 0 and np.all(r.c >= hidden)
+    else:  # the primal-dual iteration: 9 Newton steps here, against 27 for the primal barrier
+        assert r.iterations <= 15
     ref = scipy.optimize.minimize(lambda x: (x - P) @ (x - P), np.zeros(2), method="SLSQP",
                                   constraints=[{"type": "ineq", "fun": lambda x: 1.0 - x @ x}])
     assert r.f == pytest.approx(ref.fun, rel=1e-4)

@@ -31,7 +31,7 @@ import numpy as np
 from ..constraints import PoleConstraints
 from .certified import maximum_from_above
 from .constrained import ConstrainedSaddle, constrained_saddle
-from .lanczos import top_eigenpairs
+from .lanczos import top_eigenpair
 from .._jax import jnp
 from .game import Game, game_objective
 from .saddle import NewtonOptions
@@ -125,11 +125,11 @@ def _last_on_branch(game: Game, options: NewtonOptions, r: ConstrainedSaddle):
             bad = mid
         else:
             good, above = mid, got
-    ms, _, _ = top_eigenpairs(game, above.sweep, r.mu, count=1)
+    m, _, _ = top_eigenpair(game, above.sweep, r.mu)
     k, J = path[good]
     return dataclasses.replace(
         r, status="not converged", k=np.asarray(k), delta=np.asarray(above.delta),
-        phi=np.asarray(above.phi), J=float(above.checks["J"]), point_threshold=float(ms[0]),
+        phi=np.asarray(above.phi), J=float(above.checks["J"]), point_threshold=float(m),
         active=(), multipliers={}, kkt={**r.kkt, "stationarity": math.nan},
         reason=f"the wall solve's iterate {good} of {len(path) - 1}, the last whose maximum is on "
                f"the branch followed from above (J = {J:.6g}; the solve itself ended at "

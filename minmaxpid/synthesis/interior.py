@@ -54,8 +54,8 @@ class Interior:
     """Outcome of :func:`barrier_newton`.
 
     theta: the last accepted point.  f: its value.  c: its constraint values (all > 0).
-    multipliers: the iterated λ (individually loose where gradients are nearly parallel).  rho: that weight.  iterations: Newton
-    iterations.  evaluations: value calls.  refused: value calls that returned None.
+    multipliers: the iterated λ (individually loose where gradients are nearly parallel).
+    rho: the last weight.  iterations: Newton iterations.  evaluations: value calls.  refused: value calls that returned None.
     history: one (ρ, f, ‖∇Φ_ρ‖∞, α) per iteration.  reason: why it stopped.
     path: (θ, f) of the start and of every accepted iterate, in order.
     """
@@ -79,8 +79,15 @@ def _positive(H: np.ndarray) -> np.ndarray:
     return (U * np.maximum(np.abs(w), floor)) @ U.T
 
 
+def _dual_step(x, dx) -> float:
+    """The longest step ≤ 1 along dx that keeps x > 0 (fraction to the boundary)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(dx < 0, -TO_BOUND * x / dx, np.inf)
+    return min(1.0, float(r.min(initial=np.inf)))
+
+
 def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
-                   rhos=RHOS, max_iterations: int = MAX_ITERATIONS, secant: bool = True) -> Interior:
+                   rhos=RHOS, max_iterations: int = MAX_ITERATIONS) -> Interior:
     """Minimise f subject to c(θ) > 0 and lo ≤ θ ≤ hi by a sequence of barrier problems
     (primal–dual: the multipliers λ of c and z of the bounds are iterated with θ).
 
@@ -164,12 +171,7 @@ def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
         d_lam = rho / c - lam - s_c * (G_c @ d)
         d_lo = rho / lo_gap - z_lo - s_lo * d
         d_hi = rho / hi_gap - z_hi + s_hi * d
-
-        def dual_step(x, dx):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                r = np.where(dx < 0, -TO_BOUND * x / dx, np.inf)
-            return min(1.0, float(r.min(initial=np.inf)))
-        a_dual = min(dual_step(lam, d_lam), dual_step(z_lo, d_lo), dual_step(z_hi, d_hi))
+        a_dual = min(_dual_step(lam, d_lam), _dual_step(z_lo, d_lo), _dual_step(z_hi, d_hi))
         lam, z_lo, z_hi = lam + a_dual * d_lam, z_lo + a_dual * d_lo, z_hi + a_dual * d_hi
         g_old, G_old = g_f, G_c
         theta_old, theta = theta, trial
@@ -179,7 +181,7 @@ def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
         s = theta - theta_old
         y = (g_f - G_c.T @ lam) - (g_old - G_old.T @ lam) - H_f @ s
         r = y - B @ s
-        if secant and abs(r @ s) > 1e-8 * np.linalg.norm(r) * np.linalg.norm(s):
+        if abs(r @ s) > 1e-8 * np.linalg.norm(r) * np.linalg.norm(s):
             B = B + np.outer(r, r) / (r @ s)
         history.append((rho, f, float(np.max(np.abs(barrier_gradient(rho)))), alpha))
         path.append((theta, f))
