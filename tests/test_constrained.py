@@ -21,7 +21,7 @@ from minmaxpid.synthesis.certified import certified_threshold, maximum_from_abov
 from minmaxpid.synthesis.constrained import _Evaluator, constrained_saddle
 from minmaxpid.synthesis.wall_gradient import (_curvature_gradient, threshold_gradient,
                                                 threshold_gradients)
-from minmaxpid.synthesis.lanczos import top_eigenpair, top_eigenpairs
+from minmaxpid.synthesis.lanczos import _shift, cluster_wall, top_eigenpair, top_eigenpairs
 from minmaxpid.synthesis.game import dense_hessian
 from minmaxpid.synthesis.saddle import NewtonOptions
 
@@ -64,6 +64,19 @@ def test_top_eigenpair_matches_the_dense_generalised_eigenproblem():
     assert np.all(ms[2:] >= dense[3] * (1 - 1e-3))  # within the accumulation's edge
     V = np.stack([np.concatenate([np.asarray(a), np.asarray(b).ravel()]) for a, b in vs], axis=1)
     assert np.allclose(V.T @ M @ V, np.eye(4), atol=1e-8)
+    # Shifted towards a guess of λ_1 (the wall solve passes the last evaluation's): σ stays
+    # above λ_1 (the dense one), a guess too low is caught by the pivots at σ, and the pairs are
+    # the same ones in no more steps.
+    _, _, plain = top_eigenpairs(game, pt.sweep, mu, v, count=4)
+    for guess in (dense[0], dense[0] - 0.5 * (mu - dense[0])):
+        sigma = _shift(game, pt.sweep, mu, guess)
+        assert dense[0] < sigma < mu
+        ms_s, _, steps = top_eigenpairs(game, pt.sweep, mu, v, count=4, guess=guess)
+        assert ms_s[0] == pytest.approx(dense[0], rel=1e-9)
+        assert ms_s[1] == pytest.approx(dense[1], rel=1e-7)
+        assert np.all(ms_s <= dense[:4] * (1 + 1e-12))
+        assert steps <= plain
+    assert _shift(game, pt.sweep, mu, None) == mu and _shift(game, pt.sweep, mu, 2 * mu) == mu
     # Their gradients in one batch equal one call per direction.
     batch = threshold_gradients(game, mu, pt, vs)
     single = np.stack([threshold_gradient(game, mu, pt, v_i) for v_i in vs])
@@ -232,3 +245,30 @@ def test_a_wall_solve_that_cannot_start_returns_the_start_with_its_check(monkeyp
     # The wall solve's start (the better of the start and Newton's last point), checked: the
     # decay floor does not bind there, so it is no KKT point.
     assert np.isfinite(r.J) and r.kkt["stationarity"] > 1e-3 and r.path == ()
+
+
+def test_cluster_wall_is_smooth_and_blind_to_far_members():
+    """The wall's members (lanczos.cluster_wall) against central differences, for members
+    inside, across and beyond the cluster's window; a far member's noise does not reach it."""
+    mu, wall_at = 2.0, 0.999
+
+    def ms(t):  # four smooth "eigenvalues" in two variables, falling at t = 0
+        return np.array([1.5 + 0.1 * t[0], 1.45 + 0.05 * t[1] ** 2 + 0.02 * t[0],
+                         1.1 + 0.3 * t[0] * t[1], 0.4 + t[1]])
+
+    def grads(t):
+        return np.array([[0.1, 0.0], [0.02, 0.1 * t[1]], [0.3 * t[1], 0.3 * t[0]], [0.0, 1.0]])
+
+    for t in (np.array([0.0, 0.0]), np.array([0.3, -0.7]), np.array([-0.2, 0.4])):
+        c, dc = cluster_wall(ms(t), grads(t), mu, wall_at)
+        assert np.all(c >= c[0] - 1e-15) and np.all(c <= wall_at - ms(t) / mu + 1e-15)
+        h = 1e-6
+        fd = np.stack([(cluster_wall(ms(t + h * e), None, mu, wall_at)[0]
+                        - cluster_wall(ms(t - h * e), None, mu, wall_at)[0]) / (2 * h)
+                       for e in np.eye(2)], axis=1)
+        assert np.allclose(dc, fd, rtol=1e-6, atol=1e-8)
+    # Inside the window a member is itself; beyond twice the window it is the top one.
+    c, _ = cluster_wall([1.5, 1.49, 1.3, 0.1], None, mu, wall_at)
+    assert c[1] == pytest.approx(wall_at - 1.49 / mu) and c[3] == c[0]
+    noisy = cluster_wall([1.5, 1.49, 1.3, 0.1 + 1e-3], None, mu, wall_at)[0]
+    assert noisy[3] == c[3]

@@ -49,7 +49,7 @@ from ..discretize.stability import stability_margin
 from . import riccati
 from .certified import maximum_from_above
 from .game import Game
-from .lanczos import top_eigenpairs
+from .lanczos import cluster_wall, top_eigenpairs
 from .interior import MAX_ITERATIONS, barrier_newton
 from .linesearch import StepRejected
 from .saddle import NewtonOptions, _Game, solve_saddle
@@ -135,7 +135,8 @@ class _Evaluator:
         if pt.failure is not None:
             return None
         try:
-            ms, vs, _ = top_eigenpairs(self.game, pt.sweep, self.mu, self.v, count=CLUSTER)
+            ms, vs, _ = top_eigenpairs(self.game, pt.sweep, self.mu, self.v, count=CLUSTER,
+                                       guess=None if self.cluster is None else self.cluster[0][0])
         except ValueError:
             return None
         self.cluster = (ms, vs)
@@ -171,7 +172,7 @@ def _report(game: Game, mu: float, got, k, bounds, pole_cons, wall_at: float, na
     """(multipliers, kkt dict, ok) at a concave maximum got = (pt, m, v) of gains k. The wall
     is one constraint per member of the top eigenvalues' cluster (m_i, v_i)."""
     pt, m, v = got
-    ms, vs, _ = top_eigenpairs(game, pt.sweep, mu, v, count=CLUSTER)
+    ms, vs, _ = top_eigenpairs(game, pt.sweep, mu, v, count=CLUSTER, guess=m)
     theta, (lo, hi) = np.log(k), bounds
     V = float(pt.checks["J"])
     grad_f = np.asarray(pt.stage0.g_k) * k
@@ -296,13 +297,20 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
         saved = ev.warm, ev.v
         ev.warm = (jnp.asarray(newton.delta), jnp.asarray(newton.phi))
         again = ev(newton.k)
+        t_n = np.log(np.asarray(newton.k))
+        # Newton's last point is only checked stable by the loop's own test: it may lie below the
+        # stability floor or outside a pole goal, where the barrier cannot start (measured: a
+        # curve point at 13 μ* came back "could not start" with 3 evaluations, and so did every
+        # point after it, each starting from the last).
         if again is not None and again[1] <= wall_at * mu \
+                and np.all(t_n > lo) and np.all(t_n < hi) \
+                and all(margin_of(t_n) > 0.0 for _, margin_of in pole_cons) \
                 and again[0].checks["J"] < first[0].checks["J"]:
             first, k_init = again, np.asarray(newton.k)
         else:
             ev.warm, ev.v = saved
     V_ref = max(abs(float(first[0].checks["J"])), 1e-12)
-    cache: dict[bytes, list | None] = {}  # [V/V_ref, ∇(V/V_ref), (pt, m, v), (m_i, v_i), ∇c_i]
+    cache: dict[bytes, list | None] = {}  # [V/V_ref, ∇(V/V_ref), (pt, m, v), (m_i, v_i), ∇m_i]
     base = [None]  # (θ, point) of the last accepted iterate: each trial starts from its maximum
                    # moved along the predicted response dw = −H_ww⁻¹H_wk dk (the Newton step's)
 
@@ -325,8 +333,8 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
         r = evaluate(theta)
         if r is None:
             return None
-        return r[0], np.array([wall_at - m_i / mu for m_i in r[3][0]]
-                              + [margin_of(theta) for _, margin_of in pole_cons])
+        wall, _ = cluster_wall(r[3][0], None, mu, wall_at)
+        return r[0], np.concatenate([wall, [margin_of(theta) for _, margin_of in pole_cons]])
 
     def derivatives(theta):  # ∇f, ∇²f (the reduced Hessian, exact), ∇c (the wall's exact)
         r = evaluate(theta)
@@ -334,9 +342,9 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
         base[0] = (theta, pt)
         k = np.exp(theta)
         H = k[:, None] * np.asarray(pt.stage0.H_k) * k[None, :] / V_ref + np.diag(r[1])
-        if r[4] is None:
-            r[4] = list(-threshold_gradients(game, mu, pt, r[3][1]) * k / mu)
-        rows, eye, h = list(r[4]), np.eye(theta.size), 1e-6
+        if r[4] is None:  # ∇m_i in log k
+            r[4] = threshold_gradients(game, mu, pt, r[3][1]) * k
+        rows, eye, h = list(cluster_wall(r[3][0], r[4], mu, wall_at)[1]), np.eye(theta.size), 1e-6
         for _, margin_of in pole_cons:
             rows.append(np.array([(margin_of(theta + h * e) - margin_of(theta - h * e)) / (2 * h)
                                   for e in eye]))
