@@ -4,7 +4,8 @@
 
 m = λ_max(∇²_w J_0, M), M = 2P0 ⊕ 2τI, is the point threshold: the maximiser's problem at μ is
 concave at this maximum iff m < μ. Used by the constrained saddle point (:mod:`.constrained`)
-for the concavity wall and its gradient, which need m and its eigenvector to 10⁻¹⁰.
+for the concavity wall and its gradient, which need m and its eigenvector to 10⁻¹⁰; the wall is
+the top cluster of such eigenvalues (``top_eigenpairs``), smoothed by ``cluster_wall``.
 """
 
 from __future__ import annotations
@@ -96,9 +97,10 @@ def top_eigenpairs(game: Game, sw, mu: float, start=None, *, count: int = 1, gue
     1/(σ − λ_i). The Hessian of J_0 does not depend on μ, so the sweep at μ serves any σ. σ = μ
     compresses the θ_i = 1/(μ − λ_i) far from the wall; with a ``guess`` of λ_1 (the last
     evaluation's), σ = guess + 0.03 (μ − guess), checked above λ_1 by the pivots at σ
-    (:func:`_shift`), spreads them: on the paper's robot at 4 μ*, N = 500, the four converged in 44 steps instead of
-    193 (a cap of 60 steps left them 10⁻⁴ low). Convergence is measured in λ: the residual bound
-    of each Ritz pair, ‖r‖/θ_i², within ``tol``·(μ − m_i) — at σ = μ the same test as before.
+    (:func:`_shift`), spreads them: on the paper's robot at 4 μ*, N = 500, the four converged in
+    44 steps instead of 193 (a cap of 60 steps left them 10⁻⁴ low). Convergence is measured in
+    λ: the residual bound of each Ritz pair, ‖r‖/θ_i², within :func:`_tolerance` (for the top
+    pair ``tol``·(μ − m_1), at σ = μ the same test as before).
     Inverse iteration (:func:`.certified._point_threshold`) converges like the gap ratio
     (μ − λ_1)/(μ − λ_2), which is close to 1 away from the wall: its m and direction are then
     too rough for a gradient; Lanczos converges with the square root of it. Ritz values are lower
@@ -110,9 +112,9 @@ def top_eigenpairs(game: Game, sw, mu: float, start=None, *, count: int = 1, gue
     member of the cluster (:mod:`.constrained`). Below the isolated top eigenvalues the spectrum
     accumulates (on the linear joint at N = 400: from the third on, 10⁻⁷ apart, towards the
     loop's H∞ norm), where single eigenpairs are ill-determined and what matters is the edge:
-    members after the first are converged to ``rest_tol`` only, or as far as ``max_steps`` go
-    (there, 2·10⁻⁵ and 2·10⁻⁴ below the dense eigenvalues; a block Lanczos of four vectors got
-    3·10⁻⁵ with twice the solves).
+    members after the first are converged to ``rest_tol`` only, and only inside the cluster's
+    window (:func:`cluster_wall`), or as far as ``max_steps`` go (there, 2·10⁻⁵ and 2·10⁻⁴ below
+    the dense eigenvalues; a block Lanczos of four vectors got 3·10⁻⁵ with twice the solves).
 
     Args:
         start: (v_δ, v_φ), a start vector (e.g. the sum of the last cluster's), or None.
