@@ -47,12 +47,12 @@ def _tolerance(i: int, distance: float, below: float, top: float, tol: float,
                rest_tol: float) -> float:
     """The residual (in λ) that Ritz pair i must reach: ``tol``·(μ − m_1) for the top one;
     ``rest_tol``·(μ − m_i) for the others inside the cluster's window, m_1 − m_i ≤ WINDOW·(μ − m_1)
-    (``top`` = μ − m_1), where the wall uses them; beyond it only that they lie beyond
-    (:func:`cluster_wall` replaces them by the top one), so FAR·(the distance past the window)
-    more."""
+    (``top`` = μ − m_1) and across the blend that follows it, where the wall uses them; beyond
+    2·WINDOW only that they lie beyond (:func:`cluster_wall` replaces them by the top one), so
+    FAR·(the distance past 2·WINDOW) more."""
     if i == 0:
         return tol * distance
-    return rest_tol * distance + FAR * max(0.0, below - (WINDOW + 0.5) * top)
+    return rest_tol * distance + FAR * max(0.0, below - 2.0 * WINDOW * top)
 
 
 def cluster_wall(ms, grads, mu: float, wall_at: float):
