@@ -5,6 +5,9 @@ Measured side by side in one run on the paper's experiment (examples/paper.toml)
   * all stage derivatives (eq. 72): hyper-dual numbers (the product's method; structured —
     the robot lifted over (q̂, q̇, u) only — and generic — all pairs of (x, k, φ)) vs JAX
     autodiff (jax.jacfwd / jax.hessian vmapped over the stages), same outputs, and the ratios;
+  * the robot node g(y) = (M⁻¹(u − Cq̇), S) at 4N points (the RK4 game's nonlinear part): hyper-dual
+    over every pair of y = (q̂, q̇, u), over the pairs on which it can curve (the product's), and
+    jax.jacfwd twice;
   * the reverse-mode gradient of J, for scale.
 
 Usage:  python bench/bench_foundation.py [--N 2000] [--config examples/paper.toml] [--repeat 10]
@@ -22,6 +25,8 @@ import numpy as np
 
 from minmaxpid._jax import jax, jnp
 from minmaxpid.config import load_problem
+from minmaxpid.derivatives.directions import jacobian_hessian
+from minmaxpid.derivatives.rk4_adjoint import robot_node, robot_node_derivatives
 from minmaxpid.derivatives.stage import stage_derivatives, step_jacobians
 from minmaxpid.discretize import rollout
 from minmaxpid.objective import objective_and_gradient, stage_cost
@@ -95,6 +100,21 @@ def main() -> None:
     rows.append(("step Jacobians assembled (AB4 structure)",) + timed(lambda: jac(d), args.repeat))
     grad = lambda: objective_and_gradient(scheme, weights, x0, k, phi, mu)
     rows.append(("objective + reverse-mode gradient",) + timed(grad, args.repeat))
+    loop, n = problem.loop, problem.n
+    qs = np.concatenate([np.asarray(s[:, :2 * n])] * 4)[:4 * args.N]  # (q̂, q̇) along the run
+    Y = jnp.asarray(np.concatenate([qs, 10.0 * rng.standard_normal((qs.shape[0], n))], axis=1))
+    node = robot_node(loop, weights)
+    node_all = jax.jit(jax.vmap(lambda y: jacobian_hessian(node, y)))
+    node_pairs = jax.jit(jax.vmap(lambda y: robot_node_derivatives(loop, weights, y)))
+    node_ad = jax.jit(jax.vmap(lambda y: (node(y), jax.jacfwd(node)(y),
+                                          jax.jacfwd(jax.jacfwd(node))(y))))
+    node_rows = [(f"robot node x {4 * args.N}, hyper-dual all {3 * n * (3 * n + 1) // 2} pairs",)
+                 + timed(lambda: node_all(Y), args.repeat),
+                 ("robot node, hyper-dual where it curves (product)",)
+                 + timed(lambda: node_pairs(Y), args.repeat),
+                 ("robot node, jax.jacfwd(jax.jacfwd)",) + timed(lambda: node_ad(Y), args.repeat)]
+    node_err = float(jnp.abs(node_pairs(Y)[2] - node_ad(Y)[2]).max() / jnp.abs(node_ad(Y)[2]).max())
+    rows += node_rows
 
     # Agreement of the two derivative methods (they must be the same numbers).
     f_ad, J_ad, H_ad = ad(s, k, phi)
@@ -107,12 +127,15 @@ def main() -> None:
           f"{n_z * (n_z + 1) // 2} hyper-dual direction pairs per stage; "
           f"{jax.devices()[0].platform}, median of {args.repeat}")
     print("cold = first call in this process (compilation included); warm = median afterwards")
-    print(f"{'what':45s} {'cold s':>9s} {'warm s':>9s}")
+    print(f"{'what':50s} {'cold s':>9s} {'warm s':>9s}")
     for name, cold, warm in rows:
-        print(f"{name:45s} {cold:9.3f} {warm:9.4f}")
+        print(f"{name:50s} {cold:9.3f} {warm:9.4f}")
     print(f"ratio hyper-dual structured / autodiff (warm): {rows[1][2] / rows[3][2]:.2f}")
     print(f"ratio hyper-dual generic / autodiff (warm):    {rows[2][2] / rows[3][2]:.2f}")
     print(f"max relative difference hyper-dual vs autodiff Hessians: {err:.2e}")
+    print(f"robot node, ratio all pairs / where it curves (warm): "
+          f"{node_rows[0][2] / node_rows[1][2]:.2f}; where it curves / jax.jacfwd²: "
+          f"{node_rows[1][2] / node_rows[2][2]:.2f}; max relative difference {node_err:.2e}")
 
 
 if __name__ == "__main__":

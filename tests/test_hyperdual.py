@@ -344,6 +344,24 @@ def test_jacobian_hessian_vs_jax_fd_jit_vmap():
     assert_close(H[1], H_fd, rtol=1e-5)
 
 
+def test_jacobian_hessian_on_given_pairs_vs_jax():
+    """A function affine in x_2, x_3 (no x_2x_2, x_2x_3, x_3x_3 term): the pairs that leave
+    those out give the same f, Jacobian and Hessian as jax.jacfwd, the left-out entries zero."""
+    def affine_tail(x):
+        return jnp.stack([jnp.sin(x[0]) * x[1] + x[0] ** 2 * x[2] + jnp.exp(x[1]) * x[3],
+                          x[0] * x[1] * x[3] - 3.0 * x[2]])
+    pairs = ([0, 0, 1, 0, 0, 1, 1], [0, 1, 1, 2, 3, 2, 3])
+    x = jnp.asarray([0.3, -0.7, 1.1, 0.4])
+    f, Jac, H = jax.jit(lambda x: jacobian_hessian(affine_tail, x, pairs=pairs))(x)
+    assert_close(f, affine_tail(x))
+    assert_close(Jac, jax.jacfwd(affine_tail)(x))
+    assert_close(H, jax.jacfwd(jax.jacfwd(affine_tail))(x))
+    with pytest.raises(ValueError, match="cover every index"):
+        jacobian_hessian(affine_tail, x, pairs=([0, 1], [1, 2]))
+    with pytest.raises(ValueError, match="0 ≤ I ≤ J"):
+        jacobian_hessian(affine_tail, x, pairs=([1, 0, 2, 3], [0, 1, 2, 3]))
+
+
 def test_directional_and_extra_args(point):
     z, u, v = point
     f = lambda x, w: jnp.sum(jnp.exp(x * w))

@@ -123,3 +123,21 @@ def test_structured_and_generic_lifting_agree(case):
     g = stage_derivatives(problem.scheme, problem.weights, s, k, phi, mu, "generic")
     for name in ("f", "f_z", "f_zz", "L", "L_z", "L_zz"):
         close(getattr(d, name), getattr(g, name))
+
+
+@pytest.mark.parametrize("robot", [CylindricalRobot(), Planar2LinkRobot()], ids=["cyl", "planar"])
+def test_robot_node_derivatives_vs_jax(robot):
+    """The robot node's structured hyper-dual derivatives (only the pairs on which a = M⁻¹(u − Cq̇)
+    can curve; S written out) against jax.jacfwd/jax.hessian of the node itself."""
+    from minmaxpid.derivatives.rk4_adjoint import robot_node, robot_node_derivatives
+    task = Task(np.zeros(robot.n), np.linspace(0.3, 0.9, robot.n))
+    problem = Problem(robot, task, Gains(np.full(robot.n, 50.0), np.full(robot.n, 20.0),
+                                         np.full(robot.n, 5.0)), horizon=Horizon(0.012, 12),
+                      weights=Weights(np.diag(np.linspace(1.0, 2.0, robot.n)),
+                                      1e-2 * np.eye(robot.n)))
+    node = robot_node(problem.loop, problem.weights)
+    for y in np.random.default_rng(5).normal(scale=0.5, size=(3, 3 * robot.n)):
+        y = jnp.asarray(y)
+        got = robot_node_derivatives(problem.loop, problem.weights, y)
+        for g, want in zip(got, (node(y), jax.jacfwd(node)(y), jax.hessian(node)(y))):
+            close(g, want)

@@ -22,13 +22,14 @@ from .hyperdual import HyperDual, parts
 from .lift import lift
 
 
-def _pair_parts(fun, x, args):
-    """Lifted ``fun`` on every pair (i ≤ j): I, J [pairs] and re, e1, e12 [pairs, m]."""
+def _pair_parts(fun, x, args, pairs=None):
+    """Lifted ``fun`` on every pair (i ≤ j), or on ``pairs`` (I, J) only: I, J [pairs] and
+    re, e1, e2, e12 [pairs, m]."""
     x = jnp.asarray(x, jnp.float64)
     if x.ndim != 1:
         raise ValueError(f"x must be a vector [n], got shape {x.shape}")
     n = x.shape[0]
-    I, J = np.triu_indices(n)
+    I, J = np.triu_indices(n) if pairs is None else (np.asarray(pairs[0]), np.asarray(pairs[1]))
     eye = jnp.eye(n, dtype=x.dtype)
     lifted = lift(fun)
     zero = jnp.zeros_like(x)  # unbatched, like x: only the seeds u, v vary over pairs
@@ -38,11 +39,11 @@ def _pair_parts(fun, x, args):
         if not (isinstance(out, HyperDual) or hasattr(out, "shape")):
             raise TypeError("fun must return a single array, got "
                             f"{type(out).__name__}")
-        re, e1, _, e12 = (jnp.reshape(p, (-1,)) for p in parts(out))
-        return re, e1, e12
+        re, e1, e2, e12 = (jnp.reshape(p, (-1,)) for p in parts(out))
+        return re, e1, e2, e12
 
-    re, e1, e12 = jax.vmap(one)(eye[I], eye[J])
-    return I, J, re, e1, e12
+    re, e1, e2, e12 = jax.vmap(one)(eye[I], eye[J])
+    return I, J, re, e1, e2, e12
 
 
 def _symmetric(I, J, vals, n):
@@ -52,18 +53,37 @@ def _symmetric(I, J, vals, n):
     return vals.T[:, K]
 
 
-def jacobian_hessian(fun, x, *args):
+def jacobian_hessian(fun, x, *args, pairs=None):
     """f, its Jacobian and its Hessian, exactly, for ``fun(x, *args)`` with x [n].
 
     ``fun``'s output may have any shape; it is flattened (C order) to m entries.
     ``args`` are passed through unchanged (not differentiated).
+    ``pairs``: optional (I, J), static integer arrays with I ≤ J, the only pairs whose second
+    derivative may be non-zero (the caller knows the structure, e.g. a function affine in some
+    inputs); every other Hessian entry is exactly zero and no evaluation is spent on it. Each
+    index must occur in some pair (its first derivative is read from there).
     Returns:
         f [m], J [m, n] with J_ki = ∂f_k/∂x_i, H [m, n, n] with H_kij = ∂²f_k/∂x_i∂x_j.
     """
     n = jnp.shape(x)[0]
-    I, J, re, e1, e12 = _pair_parts(fun, x, args)
-    diag = np.flatnonzero(I == J)  # pair (i, i) sits at diag[i]
-    return re[0], e1[diag].T, _symmetric(I, J, e12, n)
+    if pairs is not None:
+        I, J = (np.asarray(a, dtype=np.int64) for a in pairs)
+        if I.shape != J.shape or I.ndim != 1 or np.any(I > J) or np.any(I < 0) or np.any(J >= n):
+            raise ValueError(f"pairs must be two equal-length index arrays with 0 ≤ I ≤ J < {n}")
+        if not set(range(n)) <= set(I.tolist()) | set(J.tolist()):
+            raise ValueError(f"pairs must cover every index 0 … {n - 1} (first derivatives)")
+    I, J, re, e1, e2, e12 = _pair_parts(fun, x, args, pairs)
+    if pairs is None:
+        diag = np.flatnonzero(I == J)  # pair (i, i) sits at diag[i]
+        return re[0], e1[diag].T, _symmetric(I, J, e12, n)
+    # ∂f/∂x_i is the ε1 part of a pair (i, ·), else the ε2 part of a pair (·, i)
+    first = {int(i): p for p, i in reversed(list(enumerate(I)))}
+    second = {int(j): p for p, j in reversed(list(enumerate(J)))}
+    jac = jnp.stack([e1[first[i]] if i in first else e2[second[i]] for i in range(n)], axis=1)
+    K = np.full((n, n), I.size, np.int32)  # the pairs not evaluated read an appended zero row
+    K[I, J] = K[J, I] = np.arange(I.size)
+    vals = jnp.concatenate([e12, jnp.zeros((1, e12.shape[1]), e12.dtype)])
+    return re[0], jac, vals.T[:, K]
 
 
 def value_grad_hessian(fun, x, *args):

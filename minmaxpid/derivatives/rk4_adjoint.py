@@ -12,7 +12,8 @@ H_i = ∇²(λ_{i+1}ᵀ x_{i+1} + L_i), λ the costates. So no [n_x, n_w, n_w] t
 * Forward (``rk4_jacobians``): each RK4 stage is split into its nodes — the gain inputs
   e = E (X, φ) (linear), the products p = k ∘ e (bilinear), u = −(p_P + p_D + p_I), and the
   robot g(y) = (M(q)⁻¹(u − C q̇), q̂ᵀQq̂ + uᵀRu) of y = (q̂, q̇, u) [3n], the one nonlinear node,
-  whose g_y, g_yy come from one hyper-dual lift over the 3n(3n+1)/2 pairs of y. The Jacobians
+  whose g_y, g_yy come from one hyper-dual lift over the pairs of y on which a = M⁻¹(u − Cq̇)
+  can curve (:func:`robot_node_derivatives`; S's are written out). The Jacobians
   in w follow by the chain rule (F_j = [q̇; a; r], r the controller's rates: v̇ = e_P, and the
   measurement filter's ṁ when there is one, all linear in (X, φ)).
 * Backward (``rk4_contracted_hessians``), once λ is known: the adjoints of the nodes run from
@@ -30,6 +31,8 @@ contracted with λ (the tests check it to round-off, and both against ``jax.hess
 from __future__ import annotations
 
 from typing import NamedTuple
+
+import numpy as np
 
 from .._jax import jax, jnp
 from ..loop.spd_solve import spd_solve
@@ -84,6 +87,34 @@ def robot_node(loop, weights):
     return g
 
 
+def _node_pairs(n):
+    """(I, J): the pairs of y = (q̂, q̇, u) [3n] on which ∂²a/∂y² may be non-zero: a is affine
+    in u and M(q) does not depend on q̇, so (u, u) and (q̇, u) are structurally zero."""
+    I, J = np.triu_indices(2 * n)
+    Iu, Ju = np.meshgrid(np.arange(n), 2 * n + np.arange(n), indexing="ij")
+    return np.concatenate([I, Iu.ravel()]), np.concatenate([J, Ju.ravel()])
+
+
+def robot_node_derivatives(loop, weights, y):
+    """g, g_y, g_yy of :func:`robot_node` at y [3n]: [n + 1], [n + 1, 3n], [n + 1, 3n, 3n], exact.
+
+    The acceleration a is lifted to hyper-duals over the pairs of :func:`_node_pairs` only
+    (30 of 45 for 3 DOF; the robot and the solve are most of a sweep's cost); the state cost
+    S = q̂ᵀQq̂ + uᵀRu is a quadratic form, its derivatives written out.
+    """
+    n = loop.n
+    g = robot_node(loop, weights)
+    a, a_y, a_yy = jacobian_hessian(lambda v: g(v)[:n], y, pairs=_node_pairs(n))
+    Q, R = jnp.asarray(weights.Q), jnp.asarray(weights.R)
+    Qs, Rs = Q + Q.T, R + R.T
+    q_hat, u = y[:n], y[2 * n:]
+    S = q_hat @ (Q @ q_hat) + u @ (R @ u)
+    S_y = jnp.concatenate([Qs @ q_hat, jnp.zeros(n), Rs @ u])
+    S_yy = jnp.zeros((3 * n, 3 * n)).at[:n, :n].set(Qs).at[2 * n:, 2 * n:].set(Rs)
+    return (jnp.concatenate([a, S[None]]), jnp.concatenate([a_y, S_y[None]]),
+            jnp.concatenate([a_yy, S_yy[None]]))
+
+
 def _forward_one(scheme, weights, mu, w):
     """(x_{i+1}, A_i [n_x, n_w], L_i, ∇L_i [n_w], cache of one stage) at w = (x, k, φ)."""
     loop = scheme.loop
@@ -98,7 +129,6 @@ def _forward_one(scheme, weights, mu, w):
     e_phi_w = E[:, n_x:] @ phi_w
     G = _controller_rate_matrix(loop)
     r_phi, r_phi_w = G[:, n_x:] @ phi, G[:, n_x:] @ phi_w
-    g_of_y = robot_node(loop, weights)
 
     def rk_stage(carry, coef):
         # One RK4 stage j: (X_j, ∂X_j/∂w) -> b_j-weighted F_j, S_j and X_{j+1}. A scan, not an
@@ -113,7 +143,7 @@ def _forward_one(scheme, weights, mu, w):
         u_w = -(p_w[:n] + p_w[n:2 * n] + p_w[2 * n:])
         y = jnp.concatenate([X[:2 * n], u])
         y_w = jnp.concatenate([X_w[:2 * n], u_w])
-        g, g_y, g_yy = jacobian_hessian(g_of_y, y)
+        g, g_y, g_yy = robot_node_derivatives(loop, weights, y)
         g_w = g_y @ y_w
         F = jnp.concatenate([X[n:2 * n], g[:n], G[:, :n_x] @ X + r_phi])  # f = [q̇; q̈; r]
         F_w = jnp.concatenate([X_w[n:2 * n], g_w[:n], G[:, :n_x] @ X_w + r_phi_w])

@@ -35,7 +35,7 @@ from .._jax import jax, jnp
 from ..discretize.ab4 import AB4, AB4_WEIGHTS, quadrature_weights
 from ..objective import stage_cost, state_cost
 from .directions import jacobian_hessian
-from .rk4_adjoint import RK4_B, RK4_C, robot_node
+from .rk4_adjoint import RK4_B, RK4_C, robot_node_derivatives
 
 
 class StageDerivatives(NamedTuple):
@@ -104,9 +104,9 @@ def _local_structured(scheme, weights, mu, z):
 
     f = [q̇; a(y); q̂ + F_p φ_p] with a(y) = M(q)⁻¹(u − C(q, q̇)q̇) and the cost's state part
     S(y) = q̂ᵀQq̂ + uᵀRu, both functions of y = (q̂, q̇, u) [3n] only, and u(z) (eq. 13)
-    bilinear in z. So the expensive part (the robot and the solve) is lifted with S over the
-    3n(3n+1)/2 pairs of y only — 45 instead of 300 for 3 DOF —, u over all pairs of z (a few
-    products), and the chain rule assembles g_z = g_y · y_z, g_zz = y_zᵀ g_yy y_z + g_u · u_zz
+    bilinear in z. So the expensive part (the robot and the solve) is lifted over pairs of y
+    only (:func:`.rk4_adjoint.robot_node_derivatives`: 30 instead of 300 for 3 DOF), u over all
+    pairs of z (a few products), and the chain rule assembles g_z = g_y · y_z, g_zz = y_zᵀ g_yy y_z + g_u · u_zz
     for g = (a, S), exactly; the fault term −μ‖φ‖² is added in closed form.
     """
     loop = scheme.loop
@@ -120,7 +120,7 @@ def _local_structured(scheme, weights, mu, z):
     y = jnp.concatenate([x[:2 * n], u])
     n_z = z.shape[0]
     y_z = jnp.concatenate([jnp.eye(2 * n, n_z), u_z])
-    g, g_y, g_yy = jacobian_hessian(robot_node(loop, weights), y)
+    g, g_y, g_yy = robot_node_derivatives(loop, weights, y)
     g_z = g_y @ y_z
     g_zz = (jnp.einsum("pa,cpb->cab", y_z, jnp.einsum("cpq,qb->cpb", g_yy, y_z))
             + jnp.einsum("cj,jab->cab", g_y[:, 2 * n:], u_zz))
