@@ -7,7 +7,10 @@
    (``jax.hessian`` of the whole J and a symmetric indefinite solve) at N = 100, 200, 400; the
    structured one also at 2000 and 4000. Ratio, and the growth exponent in N from a log–log fit.
    The dense step at N = 2000 is extrapolated from its measured exponent.
-2. Wall time of the full synthesis ``minmaxpid tune examples/paper.toml --no-validate`` (robust
+2. One Lanczos step of the wall (an O(N) solve with the maximiser's block at a shift σ): the
+   block factorised afresh for each right-hand side (``riccati.solve_block``) against the
+   factorisation reused (``riccati.solve_factored``), at N = 500 and 2000, and their ratio.
+3. Wall time of the full synthesis ``minmaxpid tune examples/paper.toml --no-validate`` (robust
    preset): cold (a fresh process with an empty persistent compilation cache), from the cache
    (a second fresh process) and warm (the same call again in-process).
 
@@ -87,6 +90,24 @@ def newton_table(dense_Ns, structured_Ns, reps):
     return rows
 
 
+def block_solve_table(Ns, reps):
+    """A Lanczos step: factor + solve against the solve with the factor reused (ms, ratio)."""
+    for N in Ns:
+        game = _game(N)
+        args = _point(game)
+        p = game.problem
+        n_x, tau, mu = p.loop.n_x, p.horizon.tau, 30.0
+        sw = riccati.sweep(*args, jnp.asarray(mu))
+        b_d, b_f = jnp.ones(n_x), jnp.ones((N, p.loop.n_phi))
+        fac = riccati.factor_block(n_x, sw, args[3], tau, mu, 1.5 * mu)
+        fresh = lambda: riccati.solve_block(n_x, True, sw, args[3], tau, mu, 1.5 * mu, b_d, b_f)  # noqa: E731
+        reused = lambda: riccati.solve_factored(n_x, True, sw, fac, b_d, b_f)  # noqa: E731
+        jax.block_until_ready((fresh(), reused()))
+        t_f, t_r = _median_time(fresh, 3 * reps), _median_time(reused, 3 * reps)
+        print(f"  N = {N:5d}: factorised afresh {t_f * 1e3:7.2f} ms, factorisation reused "
+              f"{t_r * 1e3:7.2f} ms, ratio {t_f / t_r:5.1f}", flush=True)
+
+
 def _exponent(Ns, ts):
     return float(np.polyfit(np.log(Ns), np.log(ts), 1)[0])
 
@@ -140,6 +161,8 @@ def main():
         print(f"N = 2000: structured {rows[2000][0] * 1e3:.1f} ms, dense (extrapolated from "
               f"N = {N_big} with exponent {e_d:.2f}) {dense_2000:.1f} s, ratio "
               f"{dense_2000 / rows[2000][0]:.0f}")
+    print("Lanczos step of the wall (median of warm calls):")
+    block_solve_table((500, 2000), reps)
     if not a.no_tune:
         cold, cached, warm, res = tune_timing()
         print(f"minmaxpid tune examples/paper.toml --no-validate: cold {cold:.1f} s (fresh "

@@ -69,14 +69,14 @@ def test_top_eigenpair_matches_the_dense_generalised_eigenproblem():
     # the same ones in no more steps.
     _, _, plain = top_eigenpairs(game, pt.sweep, mu, v, count=4)
     for guess in (dense[0], dense[0] - 0.5 * (mu - dense[0])):
-        sigma = _shift(game, pt.sweep, mu, guess)
+        sigma, _ = _shift(game, pt.sweep, mu, guess)
         assert dense[0] < sigma < mu
         ms_s, _, steps = top_eigenpairs(game, pt.sweep, mu, v, count=4, guess=guess)
         assert ms_s[0] == pytest.approx(dense[0], rel=1e-9)
         assert ms_s[1] == pytest.approx(dense[1], rel=1e-7)
         assert np.all(ms_s <= dense[:4] * (1 + 1e-12))
         assert steps <= plain
-    assert _shift(game, pt.sweep, mu, None) == mu and _shift(game, pt.sweep, mu, 2 * mu) == mu
+    assert _shift(game, pt.sweep, mu, None)[0] == mu and _shift(game, pt.sweep, mu, 2 * mu)[0] == mu
     # Their gradients in one batch equal one call per direction.
     batch = threshold_gradients(game, mu, pt, vs)
     single = np.stack([threshold_gradient(game, mu, pt, v_i) for v_i in vs])
@@ -129,6 +129,24 @@ def test_threshold_gradient_matches_central_differences():
     s_k, _, _ = _curvature_gradient(p.scheme, p.weights, jnp.asarray(p.x0),
                                     jnp.asarray(game.P0_array), pt.k, pt.delta, pt.phi, *v)
     assert abs(float(np.dot(np.asarray(s_k), d)) - fd_m) > 30 * tol
+
+
+def test_kkt_multipliers_charge_each_constraint_for_its_distance():
+    """The KKT check's multipliers minimise ‖∇V − Σλ∇c‖² + ‖λ∘c‖² over λ ≥ 0. One candidate: the
+    closed form λ = aᵀg / (aᵀa + c²). Two candidates that could each balance ∇V: the near one
+    takes it, the far one (100× the distance) next to nothing; a constraint pointing the wrong
+    way gets λ = 0."""
+    from minmaxpid.synthesis.constrained import _kkt
+    a = np.array([1.0, -2.0, 0.5])
+    g = 0.3 * a + np.array([0.0, 0.0, 1e-3])
+    lam, stat, comp = _kkt(g, [("near", 0.05, a)], V=2.0)
+    want = float(a @ g) / (float(a @ a) + 0.05 ** 2)
+    assert lam["near"] == pytest.approx(want, rel=1e-12)
+    assert stat == pytest.approx(float(np.max(np.abs(g - want * a))) / 2.0, rel=1e-9)
+    assert comp == pytest.approx(want * 0.05 / 2.0, rel=1e-12)
+    lam, stat, comp = _kkt(g, [("near", 0.01, a), ("far", 1.0, a), ("against", 0.0, -a)], V=2.0)
+    assert lam["near"] > 0.29 and lam.get("far", 0.0) < 1e-3 * lam["near"]
+    assert "against" not in lam and comp <= 0.01 * 0.3 / 2.0 * 1.01
 
 
 def test_kkt_with_an_active_pole_constraint():

@@ -94,6 +94,36 @@ def test_fixed_gain_direction_matches_dense_block_solve(case):
     assert np.abs(ours - ref).max() <= 1e-8 * np.abs(ref).max()
 
 
+def test_factored_block_solve_matches_the_dense_block_at_another_mu(case):
+    """x = −H(σ)⁻¹b with the block factorised once at σ ≠ μ (the sweep's) and solved for two
+    right-hand sides: the dense (δ, φ) block of jax.hessian of J at σ, scipy's symmetric solve."""
+    import scipy.linalg
+
+    from minmaxpid.synthesis.game import dense_hessian
+    game, args, mu, sw, _ = case
+    p = game.problem
+    n_k, n_x, tau = p.loop.n_k, p.loop.n_x, p.horizon.tau
+    sigma = 1.7 * mu
+    _, H = (np.asarray(a) for a in dense_hessian(*args, sigma, game.with_delta))
+    fac = riccati.factor_block(n_x, sw, args[3], tau, mu, sigma)
+    rng = np.random.default_rng(11)
+    for _ in range(2):
+        b_d = rng.standard_normal(n_x) if game.with_delta else np.zeros(n_x)
+        b_f = rng.standard_normal((N_SMALL, p.loop.n_phi))
+        x_d, x_f = riccati.solve_factored(n_x, game.with_delta, sw, fac, jnp.asarray(b_d),
+                                          jnp.asarray(b_f))
+        b = np.concatenate([b_d, b_f.ravel()]) if game.with_delta else b_f.ravel()
+        ref = scipy.linalg.solve(H[n_k:, n_k:], -b, assume_a="sym")
+        ours = np.concatenate([np.asarray(x_d), np.asarray(x_f).ravel()]) if game.with_delta \
+            else np.asarray(x_f).ravel()
+        assert np.abs(ours - ref).max() <= 1e-8 * np.abs(ref).max()
+    pivot, s0 = riccati.pivots_at(n_x, sw, args[3], tau, mu, sigma)
+    assert float(fac.pivot) == float(pivot)
+    if game.with_delta:
+        assert float(np.linalg.eigvalsh(np.asarray(fac.S))[-1]) == pytest.approx(float(s0),
+                                                                                 rel=1e-12)
+
+
 def test_pivots_and_stage0_decide_concavity_like_the_dense_hessian(case):
     """μ is concave-feasible (pivots ≺ 0, S ≺ 0) exactly when the dense (δ, φ) block is ≺ 0.
 

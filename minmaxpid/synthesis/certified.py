@@ -119,9 +119,10 @@ def _top_direction(game: Game, sw, mu_ref: float, mu_s: float, iterations: int =
     n_x, tau = p.loop.n_x, p.horizon.tau
     P0 = jnp.asarray(game.P0_array)
     v_delta, v_phi = _start_vector(game) if start is None else start
+    fac = riccati.factor_block(n_x, sw, P0, tau, mu_ref, mu_s)  # once: each iteration a solve
     for _ in range(iterations):
-        v_delta, v_phi = riccati.solve_block(n_x, game.with_delta, sw, P0, tau, mu_ref, mu_s,
-                                             2.0 * (P0 @ v_delta), 2.0 * tau * v_phi)
+        v_delta, v_phi = riccati.solve_factored(n_x, game.with_delta, sw, fac,
+                                                2.0 * (P0 @ v_delta), 2.0 * tau * v_phi)
         scale = jnp.sqrt(2.0 * v_delta @ (P0 @ v_delta) + 2.0 * tau * jnp.sum(v_phi ** 2))
         v_delta, v_phi = v_delta / scale, v_phi / scale
     return v_delta, v_phi
@@ -147,9 +148,10 @@ def _point_threshold(game: Game, sw, mu: float, v=None, *, rtol: float, iteratio
     scale = math.sqrt(_m_product(game, v_d, v_f, v_d, v_f))
     v_d, v_f = v_d / scale, v_f / scale
     m_last = -math.inf
+    fac = riccati.factor_block(n_x, sw, P0, tau, mu, mu)  # once: each iteration a solve
     for _ in range(iterations):
-        x_d, x_f = riccati.solve_block(n_x, game.with_delta, sw, P0, tau, mu, mu,
-                                       2.0 * (P0 @ v_d), 2.0 * tau * v_f)
+        x_d, x_f = riccati.solve_factored(n_x, game.with_delta, sw, fac, 2.0 * (P0 @ v_d),
+                                          2.0 * tau * v_f)
         theta = _m_product(game, v_d, v_f, x_d, x_f)
         if not theta > 0.0:  # H(μ) is not negative definite here: not a concave point
             raise ValueError(f"the Hessian at μ = {mu:.6g} is not negative definite")

@@ -57,7 +57,10 @@ from .wall_gradient import threshold_gradients
 
 CLUSTER = 4     # the wall is one constraint per eigenvalue of the top cluster (lanczos.py)
 ACTIVE = 1e-4   # how far a result may leave the wall violated (relative) and pass the check
-NEAR = 1e-2     # constraints this close to their bound are candidates for the KKT check
+NEAR = 0.1      # constraints this close to their bound are candidates for the KKT check: wide,
+                # since a barrier iterate sits at c = ρ/λ (measured at 1.3 μ*: the wall at
+                # 0.011, the stability margin at 0.020, both with λ > 0); the check's least
+                # squares charges a candidate for its distance (λc), so a far one buys nothing
 KKT_TOL = 1e-3  # stationarity and complementarity residuals, relative to |V| (log k)
 STABLE = 1e-6   # the stability constraint's floor on −max Re λ (1/s): SLSQP (the wall solve
                 # before the barrier) left constraints violated by ~1e-10, and a point on the
@@ -149,18 +152,22 @@ def _kkt(grad_f, candidates, V: float) -> tuple[dict, float, float]:
     """KKT multipliers of the nearly active constraints, independently of the wall solve.
 
     grad_f: ∇V in log k.  candidates: (name, value c ≥ 0, gradient ∇c in log k).  V: the value.
-    Non-negative least squares on ∇V = Σ λ_i ∇c_i (scipy.optimize.nnls). Returns ({name: λ} for
-    λ > 0, the stationarity residual ‖∇V − Σλ∇c‖∞ / |V| (the relative change of V that a 1 %
-    change of any gain along the constraints can still buy, ×100), the complementarity
-    max λ_i c_i / |V|).
+    λ ≥ 0 minimises ‖∇V − Σλ_i∇c_i‖² + ‖(λ_i c_i)‖²: stationarity and complementarity in the
+    same units (of V), so a constraint at a distance c takes up gradient only as far as it pays
+    for it (non-negative least squares, scipy.optimize.nnls, on the stacked system). Returns
+    ({name: λ} for λ > 0, the stationarity residual ‖∇V − Σλ∇c‖∞ / |V| (the relative change of
+    V that a 1 % change of any gain along the constraints can still buy, ×100), the
+    complementarity max λ_i c_i / |V|).
     """
     scale = max(abs(V), 1e-300)
     if not candidates:
         return {}, float(np.max(np.abs(grad_f))) / scale, 0.0
     A = np.stack([g for _, _, g in candidates], axis=1)
-    lam, _ = scipy.optimize.nnls(A, grad_f)
+    c = np.array([max(float(c), 0.0) for _, c, _ in candidates])
+    lam, _ = scipy.optimize.nnls(np.vstack([A, np.diag(c)]),
+                                 np.concatenate([grad_f, np.zeros(c.size)]))
     resid = float(np.max(np.abs(grad_f - A @ lam))) / scale
-    comp = max(float(l * c) for l, (_, c, _) in zip(lam, candidates)) / scale
+    comp = float(np.max(lam * c)) / scale
     out: dict = {}
     for l, (name, _, _) in zip(lam, candidates):
         if l > 0.0:  # the cluster's members are one "concavity wall": their λ add up

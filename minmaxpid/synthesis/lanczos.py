@@ -25,22 +25,27 @@ WINDOW = 1.0  # the cluster: members with m_1 − m_i ≤ WINDOW·(μ − m_1) (
 FAR = 1e-2    # a member's tolerance beyond the window, relative to its distance past it
 
 
-def _shift(game: Game, sw, mu: float, guess) -> float:
-    """σ in (guess, μ] at which the maximiser's Hessian is still negative definite (every pivot
-    of the Riccati factorisation at σ, ``riccati.pivots_at``, < 0), so that σ > λ_1; μ itself
-    (known concave) when no nearer σ passes."""
-    if guess is None or not (math.isfinite(guess) and guess < mu):
-        return mu
+def _shift(game: Game, sw, mu: float, guess):
+    """(σ, the block's factorisation at σ): σ in (guess, μ] at which the maximiser's Hessian is
+    still negative definite (every pivot of the Riccati factorisation at σ < 0, and the stage-0
+    δ block), so that σ > λ_1; μ itself (known concave) when no nearer σ passes."""
     p = game.problem
+    P0 = jnp.asarray(game.P0_array)
+
+    def factor(sigma):
+        return riccati.factor_block(p.loop.n_x, sw, P0, p.horizon.tau, mu, sigma)
+
+    if guess is None or not (math.isfinite(guess) and guess < mu):
+        return mu, factor(mu)
     s = SHIFT
     while s < 1.0:
         sigma = guess + s * (mu - guess)
-        pivot, s0 = riccati.pivots_at(p.loop.n_x, sw, jnp.asarray(game.P0_array), p.horizon.tau,
-                                      mu, sigma)
-        if float(pivot) < 0.0 and (not game.with_delta or float(s0) < 0.0):
-            return sigma
+        fac = factor(sigma)
+        if float(fac.pivot) < 0.0 and (not game.with_delta
+                                       or float(np.linalg.eigvalsh(np.asarray(fac.S))[-1]) < 0.0):
+            return sigma, fac
         s *= 4.0
-    return mu
+    return mu, factor(mu)
 
 
 def _tolerance(i: int, distance: float, below: float, top: float, tol: float,
@@ -127,7 +132,6 @@ def top_eigenpairs(game: Game, sw, mu: float, start=None, *, count: int = 1, gue
     p = game.problem
     n_x, tau, N, n_phi = p.loop.n_x, p.horizon.tau, p.horizon.N, p.loop.n_phi
     P0 = np.asarray(game.P0_array)
-    P0j = jnp.asarray(P0)
 
     def split(x):
         return x[:n_x], x[n_x:].reshape(N, n_phi)
@@ -137,12 +141,12 @@ def top_eigenpairs(game: Game, sw, mu: float, start=None, *, count: int = 1, gue
         return np.concatenate([2.0 * (P0 @ d) if game.with_delta else np.zeros(n_x),
                                2.0 * tau * f.ravel()])
 
-    sigma = _shift(game, sw, mu, guess)
+    sigma, fac = _shift(game, sw, mu, guess)  # factorised once: each step is a solve
 
     def a_apply(x):  # (σM − ∇²J_0)⁻¹ M x
         b = m_apply(x)
-        d, f = riccati.solve_block(n_x, game.with_delta, sw, P0j, tau, mu, sigma,
-                                   jnp.asarray(b[:n_x]), jnp.asarray(b[n_x:].reshape(N, n_phi)))
+        d, f = riccati.solve_factored(n_x, game.with_delta, sw, fac, jnp.asarray(b[:n_x]),
+                                      jnp.asarray(b[n_x:].reshape(N, n_phi)))
         return np.concatenate([np.asarray(d) if game.with_delta else np.zeros(n_x),
                                np.asarray(f).ravel()])
 

@@ -213,36 +213,73 @@ def pivots_at(n_x: int, sw: Sweep, P0, tau, mu_ref, mu):
     return jnp.max(pivot), jnp.linalg.eigvalsh(S)[-1]
 
 
-@partial(jax.jit, static_argnums=(0, 1))
-def solve_block(n_x: int, with_delta: bool, sw: Sweep, P0, tau, mu_ref, mu, b_delta, b_phi):
-    """x = −H⁻¹b for the maximiser's block H = ∇²_(δ,φ) J at another μ, in O(N).
+class BlockFactor(NamedTuple):
+    """The Riccati factorisation of the maximiser's block H(σ) = ∇²_(δ,φ) J at σ (another μ).
 
-    The same recursion as the Newton step with the cost gradients replaced by b (b_delta [n_x],
-    b_phi [N, n_phi]): with no state or gain terms, the reduced gradient in (δ, φ_i) is b itself.
-    Used for inverse iteration on the worst-case direction (``.initialise``).
+    It depends on the sweep's point and σ only, not on a right-hand side: Lanczos and inverse
+    iteration factor once and solve many times (:func:`solve_factored`, matrix–vector products
+    only). Q_inv [N, n_phi, n_phi] = Q_φφ(i)⁻¹, Q_yp [N, n_y, n_phi], K_fb [N, n_phi, n_y] the
+    stage laws, S [n_x, n_x] the stage-0 δ block, pivot: the largest Q_φφ eigenvalue over the
+    stages (< 0 where H(σ) ≺ 0, with S ≺ 0 when the game has δ).
     """
+
+    Q_inv: jax.Array
+    Q_yp: jax.Array
+    K_fb: jax.Array
+    S: jax.Array
+    pivot: jax.Array
+
+
+@partial(jax.jit, static_argnums=(0,))
+def factor_block(n_x: int, sw: Sweep, P0, tau, mu_ref, mu) -> BlockFactor:
+    """:class:`BlockFactor` of H(μ) at the sweep's point (swept at mu_ref): the P-only Riccati
+    recursion, H depending on μ only through ∇²_φφ L = −2τμI."""
     n_y = sw.P.shape[0]
     n_w = sw.H.shape[1]
     n_phi = n_w - n_y
-    n_k = n_y - sw.A_w.shape[1]
     shift = jnp.zeros((n_w, n_w)).at[n_y:, n_y:].set(jnp.eye(n_phi)) * (-2.0 * tau * (mu - mu_ref))
-    l = jnp.zeros((b_phi.shape[0], n_w)).at[:, n_y:].set(b_phi)
 
-    def backward(carry, inputs):
-        P, p = carry
-        A, H, l_i = inputs
-        P, p, K_fb, k_ff, _ = _stage(P, p, A, H + shift, l_i, n_y)
-        return (P, p), (K_fb, k_ff)
+    def backward(P, inputs):
+        A, H = inputs
+        H = H + shift
+        A_bar, B_bar = _augmented(A, n_y)
+        PA, PB = P @ A_bar, P @ B_bar
+        Q_yy = H[:n_y, :n_y] + A_bar.T @ PA
+        Q_yp = H[:n_y, n_y:] + A_bar.T @ PB
+        Q_pp = H[n_y:, n_y:] + B_bar.T @ PB
+        e, V = jnp.linalg.eigh(0.5 * (Q_pp + Q_pp.T))
+        Q_inv = (V / e) @ V.T
+        K_fb = -Q_inv @ Q_yp.T
+        P_new = Q_yy + Q_yp @ K_fb
+        return 0.5 * (P_new + P_new.T), (Q_inv, Q_yp, K_fb, e[-1])
 
-    (P, p), (K_fb, k_ff) = jax.lax.scan(
-        backward, (jnp.zeros((n_y, n_y)), jnp.zeros(n_y)), (sw.A_w, sw.H, l), reverse=True)
-    n_s = n_y - n_k
+    P, (Q_inv, Q_yp, K_fb, pivot) = jax.lax.scan(backward, jnp.zeros((n_y, n_y)), (sw.A_w, sw.H),
+                                                 reverse=True)
+    return BlockFactor(Q_inv, Q_yp, K_fb, P[:n_x, :n_x] - 2.0 * mu * P0, jnp.max(pivot))
+
+
+@partial(jax.jit, static_argnums=(0, 1))
+def solve_factored(n_x: int, with_delta: bool, sw: Sweep, fac: BlockFactor, b_delta, b_phi):
+    """x = −H⁻¹b for the factorised block (:func:`factor_block`), in O(N) matrix–vector work.
+
+    b_delta [n_x], b_phi [N, n_phi]. With no state or gain terms the reduced gradient in
+    (δ, φ_i) is b itself: the value function's linear part p runs back, the stage laws forward.
+    """
+    n_y = fac.Q_yp.shape[1]
+
+    def backward(p, inputs):
+        A, Q_inv, Q_yp, b = inputs
+        A_bar, B_bar = _augmented(A, n_y)
+        k_ff = -Q_inv @ (b + B_bar.T @ p)
+        return A_bar.T @ p + Q_yp @ k_ff, k_ff
+
+    p, k_ff = jax.lax.scan(backward, jnp.zeros(n_y), (sw.A_w, fac.Q_inv, fac.Q_yp, b_phi),
+                           reverse=True)
     if with_delta:
-        S = P[:n_x, :n_x] - 2.0 * mu * P0
-        x_delta = -jnp.linalg.solve(S, p[:n_x] + b_delta)
+        x_delta = -jnp.linalg.solve(fac.S, p[:n_x] + b_delta)
     else:
         x_delta = jnp.zeros(n_x)
-    y0 = jnp.concatenate([x_delta, jnp.zeros(n_s - n_x + n_k)])
+    y0 = jnp.concatenate([x_delta, jnp.zeros(n_y - n_x)])
 
     def forward(y, inputs):
         A, K, k = inputs
@@ -250,5 +287,17 @@ def solve_block(n_x: int, with_delta: bool, sw: Sweep, P0, tau, mu_ref, mu, b_de
         d = k + K @ y
         return A_bar @ y + B_bar @ d, d
 
-    _, x_phi = jax.lax.scan(forward, y0, (sw.A_w, K_fb, k_ff))
+    _, x_phi = jax.lax.scan(forward, y0, (sw.A_w, fac.K_fb, k_ff))
     return x_delta, x_phi
+
+
+def solve_block(n_x: int, with_delta: bool, sw: Sweep, P0, tau, mu_ref, mu, b_delta, b_phi):
+    """x = −H⁻¹b for the maximiser's block H = ∇²_(δ,φ) J at another μ, in O(N).
+
+    The same recursion as the Newton step with the cost gradients replaced by b (b_delta [n_x],
+    b_phi [N, n_phi]): :func:`factor_block` then :func:`solve_factored`; factor once where
+    several right-hand sides share σ. Used for inverse iteration on the worst-case direction
+    (``.initialise``) and the threshold's gradient.
+    """
+    fac = factor_block(n_x, sw, P0, tau, mu_ref, mu)
+    return solve_factored(n_x, with_delta, sw, fac, b_delta, b_phi)

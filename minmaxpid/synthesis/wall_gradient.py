@@ -81,7 +81,8 @@ def threshold_gradients(game: Game, mu: float, pt, vs) -> np.ndarray:
     s_k, s_d, s_f = _curvature_gradients(*args, V_d, V_f)
     if not game.with_delta:
         s_d = jnp.zeros_like(s_d)
-    xs = [riccati.solve_block(n_x, game.with_delta, pt.sweep, P0, tau, mu, mu, s_d[i], s_f[i])
+    fac = riccati.factor_block(n_x, pt.sweep, P0, tau, mu, mu)  # one factorisation, count solves
+    xs = [riccati.solve_factored(n_x, game.with_delta, pt.sweep, fac, s_d[i], s_f[i])
           for i in range(len(vs))]
     X_d, X_f = jnp.stack([x[0] for x in xs]), jnp.stack([x[1] for x in xs])
     return np.asarray(s_k) + np.asarray(_mixed_derivatives(*args, X_d, X_f))
