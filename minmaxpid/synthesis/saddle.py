@@ -243,7 +243,9 @@ class _Game:
                                             phi + alpha * d_phi, self.mu, d_delta, d_phi)
                 return -float(J), -float(slope)
 
-            m0, dm0 = minus_J(0.0)
+            # J and its slope at α = 0 come with the sweep: no gradient evaluation for them.
+            m0 = -float(sw.J)
+            dm0 = -float(jnp.sum(sw.g_phi * d_phi) + (sw.g_delta @ d_delta if with_delta else 0.0))
             # Newton decrement at round-off level: the tolerance is below what float64 resolves.
             if not dm0 < -ROUNDOFF * max(1.0, abs(m0)):
                 return _Point(k, delta, phi, sw, st0, c, j + 1, None)
