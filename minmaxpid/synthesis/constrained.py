@@ -61,6 +61,10 @@ NEAR = 0.1      # constraints this close to their bound are candidates for the K
                 # since a barrier iterate sits at c = ρ/λ (measured at 1.3 μ*: the wall at
                 # 0.011, the stability margin at 0.020, both with λ > 0); the check's least
                 # squares charges a candidate for its distance (λc), so a far one buys nothing
+STEP = 0.2      # the wall solve's longest step in log k (22 % per gain): each trial's maximum is
+                # followed from the last one, and at 1.01 μ* (N = 500) one step of up to 0.54
+                # left μ*'s branch for good (the curve fell back to J* = 0.8706); capped at 0.2,
+                # the last iterate on the branch has J* = 0.4889
 KKT_TOL = 1e-3  # stationarity and complementarity residuals, relative to |V| (log k)
 STABLE = 1e-6   # the stability constraint's floor on −max Re λ (1/s): SLSQP (the wall solve
                 # before the barrier) left constraints violated by ~1e-10, and a point on the
@@ -359,7 +363,8 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
 
     theta0 = np.clip(np.log(k_init), lo, hi)
     try:
-        ip = barrier_newton(value, derivatives, theta0, lo, hi, max_iterations=max_iterations)
+        ip = barrier_newton(value, derivatives, theta0, lo, hi, max_iterations=max_iterations,
+                            max_step=STEP)
     except ValueError as exc:  # the start on or beyond a constraint (a pole goal, stability)
         lam, kkt, ok = _report(game, mu, first, k_init, (lo, hi), pole_cons, wall_at, names)
         return done("converged" if ok else "not converged",

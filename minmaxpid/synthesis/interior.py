@@ -34,6 +34,7 @@ never more than a shorter step. This is what SLSQP's line search could not do.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Callable
 
 import numpy as np
@@ -87,7 +88,8 @@ def _dual_step(x, dx) -> float:
 
 
 def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
-                   rhos=RHOS, max_iterations: int = MAX_ITERATIONS) -> Interior:
+                   rhos=RHOS, max_iterations: int = MAX_ITERATIONS,
+                   max_step: float = math.inf) -> Interior:
     """Minimise f subject to c(θ) > 0 and lo ≤ θ ≤ hi by a sequence of barrier problems
     (primal–dual: the multipliers λ of c and z of the bounds are iterated with θ).
 
@@ -96,6 +98,8 @@ def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
         derivatives: θ ↦ (∇f [n], ∇²f [n, n], ∇c [m, n]) at a point value accepted.
         theta0 [n]: a point with a value and c > 0, inside the bounds (clipped 10⁻⁶ inside).
         lo, hi [n]: the box.  rhos: decreasing barrier weights.  max_iterations: in all.
+        max_step: the longest step in any coordinate (‖αd‖∞ ≤ max_step; a trust region for
+            problems whose value is only followed locally, like a maximum warm-started).
     Returns:
         :class:`Interior`.
     """
@@ -155,7 +159,8 @@ def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
         slope = float(grad @ d)
         with np.errstate(divide="ignore"):
             reach = np.where(d < 0, -lo_gap / d, np.where(d > 0, hi_gap / d, np.inf))
-        alpha = min(1.0, TO_BOUND * float(reach.min()))
+        alpha = min(1.0, TO_BOUND * float(reach.min()),
+                    max_step / max(float(np.max(np.abs(d))), 1e-300))
         phi0 = phi_of(rho, f, c, theta)
         for _ in range(HALVINGS):
             trial = theta + alpha * d
