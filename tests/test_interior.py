@@ -54,3 +54,18 @@ def test_barrier_newton_keeps_an_active_box_bound_and_refuses_a_bad_start():
     assert r.theta[0] == pytest.approx(np.sqrt(1 - 0.04), abs=1e-4)
     with pytest.raises(ValueError, match="start"):
         barrier_newton(value, derivatives, np.array([1.5, 0.0]), lo, hi)
+
+
+def test_barrier_newton_max_step_bounds_every_step_and_still_projects():
+    """With max_step = 0.1 every accepted step moves each coordinate by at most 0.1, and the
+    method still ends at the closed-form projection (it needs more iterations to get there)."""
+    value, derivatives = _problem()
+    lo, hi = np.full(2, -3.0), np.full(2, 3.0)
+    rhos = (1e-1, 1e-3, 1e-5, 1e-7)
+    free = barrier_newton(value, derivatives, np.array([0.0, 0.0]), lo, hi, rhos=rhos)
+    r = barrier_newton(value, derivatives, np.array([0.0, 0.0]), lo, hi, rhos=rhos, max_step=0.1)
+    steps = [np.max(np.abs(b[0] - a[0])) for a, b in zip(r.path, r.path[1:])]
+    assert max(steps) <= 0.1 * (1 + 1e-12)
+    assert max(np.max(np.abs(b[0] - a[0])) for a, b in zip(free.path, free.path[1:])) > 0.1
+    assert np.allclose(r.theta, P / np.linalg.norm(P), atol=1e-4), (r.theta, r.reason)
+    assert r.iterations > free.iterations
