@@ -69,3 +69,29 @@ def test_barrier_newton_max_step_bounds_every_step_and_still_projects():
     assert max(np.max(np.abs(b[0] - a[0])) for a, b in zip(free.path, free.path[1:])) > 0.1
     assert np.allclose(r.theta, P / np.linalg.norm(P), atol=1e-4), (r.theta, r.reason)
     assert r.iterations > free.iterations
+
+
+def test_damped_bfgs_keeps_the_secant_where_it_can_and_positive_semidefiniteness_always():
+    """Powell's damped BFGS (Nocedal & Wright, Numerical Optimization, 2nd ed., Procedure 18.2):
+    with enough curvature along s (sᵀy ≥ 0.2 sᵀBs) the update is plain BFGS and meets the secant
+    condition B⁺s = y; with negative curvature (the wall's crossing eigenvalues give such pairs)
+    y is damped and B⁺ stays positive semi-definite, with sᵀB⁺s = 0.2 sᵀBs exactly."""
+    from minmaxpid.synthesis.interior import _damped_bfgs
+
+    rng = np.random.default_rng(3)
+    A = rng.standard_normal((4, 4))
+    B = A @ A.T + np.eye(4)
+    s = rng.standard_normal(4)
+    y = (B + 2.0 * np.eye(4)) @ s                     # sᵀy > sᵀBs: no damping
+    B1 = _damped_bfgs(B, s, y)
+    assert np.allclose(B1 @ s, y, rtol=1e-12, atol=1e-12)
+    assert np.allclose(B1, B1.T) and np.linalg.eigvalsh(B1).min() > 0.0
+    y_neg = -3.0 * s                                  # negative curvature along s
+    B2 = _damped_bfgs(B, s, y_neg)
+    assert np.linalg.eigvalsh(B2).min() >= -1e-12 * np.abs(np.linalg.eigvalsh(B2)).max()
+    assert s @ B2 @ s == pytest.approx(0.2 * (s @ B @ s), rel=1e-12)
+    # From B = 0 the first pair starts at the scaled identity |sᵀy|/sᵀs, then BFGS: B⁺s = y.
+    y0 = 5.0 * s + 0.1 * rng.standard_normal(4)
+    B3 = _damped_bfgs(np.zeros((4, 4)), s, y0)
+    assert np.allclose(B3 @ s, y0, rtol=1e-12, atol=1e-12)
+    assert not _damped_bfgs(np.zeros((4, 4)), np.zeros(4), y0).any()   # no step: no update

@@ -20,10 +20,18 @@ barrier). A weight's problem counts as solved when the KKT residuals with these 
 (the stationarity ≤ max(κρ, 10⁻⁴)).
 
 The Newton matrix. ∇²f is exact (the reduced Hessian of V from the same Riccati sweep); the
-constraints' own curvature λ_i∇²c_i is not available (it would need fourth derivatives of J) and
-is learnt by a structured secant update of the Lagrangian's gradient (symmetric rank one,
-skipped when ill-defined; without it the solve at 1.3 μ* on the paper's robot ended after 22
-iterations with no acceptable step). The sum is made positive definite by its eigenvalues'
+constraints' own curvature −Σλ_i∇²c_i is not available (it would need fourth derivatives of J) and
+is learnt by a structured secant update of the Lagrangian's gradient (without one the solve at
+1.3 μ* on the paper's robot ended after 22 iterations with no acceptable step). The update is
+Powell's damped BFGS, which keeps the learnt part positive semi-definite, and it starts afresh
+at every barrier weight. Why not symmetric rank one (the update until 2026-12): the wall's
+members are eigenvalues that cross near the solution, so their gradients jump from one iterate
+to the next, and SR1 turned those jumps into curvature of either sign, up to −2·10³ against
+a largest eigenvalue of 4·10³ (1.3 μ*, N = 500); the full steps then wandered, with the
+stationarity between 10⁻² and 1 for 17 iterations at one weight. Measured on that point from
+μ*'s gains (40 iterations each): SR1 J = 0.41164, not a KKT point; damped BFGS 0.41054; damped
+BFGS restarted per weight 0.41025, a KKT point (a restart at ρ = 10⁻⁴ with 36 more SR1
+iterations had reached 0.41022). The sum is made positive definite by its eigenvalues'
 absolute values, at least 10⁻⁸ of the largest.
 
 The line search. Backtracking from α = 1 (at most the fraction 0.99 of the way to a bound),
@@ -80,6 +88,28 @@ def _positive(H: np.ndarray) -> np.ndarray:
     return (U * np.maximum(np.abs(w), floor)) @ U.T
 
 
+def _damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Powell's damped BFGS update of B ⪰ 0 with the step s and the gradient change y.
+
+    y is replaced by θy + (1 − θ)Bs with the largest θ ≤ 1 for which sᵀy ≥ 0.2 sᵀBs, so B stays
+    positive semi-definite whatever the sign of the curvature seen. From B = 0 the first update
+    starts at the scaled identity |sᵀy|/sᵀs (Shanno and Phua), the curvature along s.
+    """
+    ss = float(s @ s)
+    if not ss > 0.0:
+        return B
+    if not B.any():
+        scale = abs(float(s @ y)) / ss
+        if not scale > 0.0:
+            return B
+        B = scale * np.eye(s.size)
+    Bs = B @ s
+    sBs, sy = float(s @ Bs), float(s @ y)
+    theta = 1.0 if sy >= 0.2 * sBs else 0.8 * sBs / (sBs - sy)
+    r = theta * y + (1.0 - theta) * Bs
+    return B - np.outer(Bs, Bs) / sBs + np.outer(r, r) / float(r @ s)
+
+
 def _dual_step(x, dx) -> float:
     """The longest step ≤ 1 along dx that keeps x > 0 (fraction to the boundary)."""
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -121,7 +151,7 @@ def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
         raise ValueError("barrier_newton: the start has no value or a constraint c ≤ 0")
     f, c = here
     g_f, H_f, G_c = derivatives(theta)
-    B = np.zeros((theta.size, theta.size))  # the learnt Σ λ_i(−∇²c_i)
+    B = np.zeros((theta.size, theta.size))  # the learnt Σ λ_i(−∇²c_i), restarted per weight
     history, iterations, reason = [], 0, ""
     path = [(theta, f)]
     lam, z_lo, z_hi = rhos[0] / c, rhos[0] / (theta - lo), rhos[0] / (hi - theta)
@@ -147,6 +177,7 @@ def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
                 reason = f"a KKT point of the barrier problem at ρ = {rho:g}"
                 break
             stage += 1
+            B = np.zeros_like(B)  # curvature learnt farther from the constraints
             continue
         if iterations == max_iterations:
             reason = f"{max_iterations} Newton iterations without the KKT error ≤ κρ at ρ = {rho:g}"
@@ -185,9 +216,7 @@ def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
         # The secant on the Lagrangian's gradient, less the curvature known exactly.
         s = theta - theta_old
         y = (g_f - G_c.T @ lam) - (g_old - G_old.T @ lam) - H_f @ s
-        r = y - B @ s
-        if abs(r @ s) > 1e-8 * np.linalg.norm(r) * np.linalg.norm(s):
-            B = B + np.outer(r, r) / (r @ s)
+        B = _damped_bfgs(B, s, y)
         history.append((rho, f, float(np.max(np.abs(barrier_gradient(rho)))), alpha))
         path.append((theta, f))
     return Interior(theta, f, c, lam, float(rho), iterations, counts[0], counts[1],
