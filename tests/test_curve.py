@@ -185,6 +185,7 @@ def test_the_curve_is_written(run):
     assert saved["points"][0]["gains"]["K_P"] == pytest.approx([synthesis.curve.points[0].k[0]])
     assert saved["fault_free"]["status"] == "converged"
     assert [p["on_branch"] for p in saved["points"]] == [True] * len(saved["points"])
+    assert [p["reason"] for p in saved["points"]] == [p.saddle.reason for p in synthesis.curve.points]
     assert [p["mu"] for p in saved["points"] if p["tuned"]] == [synthesis.mu]
     record = json.loads((out / "result.json").read_text())
     assert "curve.png" in record["files"]
@@ -296,3 +297,22 @@ def test_an_off_branch_point_falls_back_to_the_last_iterate_on_the_branch(monkey
     # A path whose start is off the branch too gives nothing to fall back on.
     assert curve_mod._last_on_branch(game, NewtonOptions(), dc.replace(
         r, path=tuple((k * 2.0, J) for k, J in path))) is None
+
+
+def test_the_report_says_why_a_curve_point_is_not_converged():
+    """A point that is not a KKT point carries its solve's reason into result.json and report.md."""
+    from minmaxpid.report.synthesis_md import _curve
+
+    def point(mu, status, reason):
+        return {"mu": mu, "gamma": mu ** 0.5, "J": 1.0 / mu, "J_nominal": 0.5,
+                "gains": {"K_P": [1.0], "K_D": [1.0], "K_I": [1.0]},
+                "slowest_pole": {"re": -1.0, "im": 0.0}, "status": status, "active": [],
+                "on_branch": True, "reason": reason}
+
+    why = "the wall solve's iterate 9 of 40, the last whose maximum is on the branch"
+    text = "\n".join(_curve({"J_free": 0.4, "reason": "J* within 1 %", "points": [
+        point(1.0, "not converged", why), point(2.0, "converged", "a KKT point")]}))
+    assert f"- μ = 1, not converged: {why}" in text
+    assert "a KKT point" not in text          # only the points that are not KKT points
+    assert "not KKT points" not in "\n".join(_curve({"J_free": 0.4, "reason": "r", "points": [
+        point(2.0, "converged", "a KKT point")]}))

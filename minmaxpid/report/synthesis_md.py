@@ -281,7 +281,14 @@ def _curve(c: Mapping[str, Any] | None) -> list[str]:
              f"J = {fmt(c['J_free'], '.5g')}; {c['reason']}. Each point is local; \"off "
              f"branch\" marks a maximum that the ascent from w = 0, μ stepped down from 2μ, "
              f"does not reach (concave, but a worst case only locally).", ""]
-            + [md_table(head, rows), ""])
+            + [md_table(head, rows), ""] + _unconverged(c["points"]))
+
+
+def _unconverged(points) -> list[str]:
+    """Why each curve point that is not a KKT point ended as it did (result.json ``reason``)."""
+    why = [f"- μ = {fmt(p['mu'], '.5g')}, {p['status']}: {p['reason']}" for p in points
+           if p["status"] != "converged" and p.get("reason")]
+    return ["Curve points that are not KKT points, and why:", ""] + why + [""] if why else []
 
 
 SLOW = 10.0  # a pole is flagged when its time constant exceeds SLOW × the horizon t_f

@@ -50,7 +50,8 @@ class CurvePoint:
         mu, gamma (= √μ): the L2-gain weight and gain.  J: J* (the worst case at μ).
         J_nominal: J at these gains with no fault (φ = 0, δ = 0).  k [n_k]: the gains.
         slowest_pole: (re, im) of the slowest pole of the loop at the set-point (1/s).
-        status: the constrained saddle's status.  active: its active constraints.
+        status: the constrained saddle's status (its reason: ``saddle.reason``, in result.json
+            ``reason``).  active: its active constraints.
         multipliers: their KKT multipliers.  stationarity: the KKT residual.
         fault_energy: e* = τ Σ‖φ*_i‖² + δ*ᵀP0δ*, the energy of the worst fault at this point
             (the game's penalty; d J*/dμ = −e* where the wall does not bind).
@@ -80,7 +81,8 @@ class CurvePoint:
                                                            "im": self.slowest_pole[1]},
                 "status": self.status, "active": list(self.active),
                 "multipliers": self.multipliers, "stationarity": self.stationarity,
-                "worst_fault_energy": self.fault_energy, "on_branch": self.on_branch}
+                "worst_fault_energy": self.fault_energy, "on_branch": self.on_branch,
+                "reason": self.saddle.reason}
 
 
 @dataclasses.dataclass(frozen=True)
