@@ -301,7 +301,7 @@ def test_an_off_branch_point_falls_back_to_the_last_iterate_on_the_branch(monkey
 
 def test_the_report_says_why_a_curve_point_is_not_converged():
     """A point that is not a KKT point carries its solve's reason into result.json and report.md."""
-    from minmaxpid.report.synthesis_md import _curve
+    from minmaxpid.report.curve_md import curve_section as _curve
 
     def point(mu, status, reason):
         return {"mu": mu, "gamma": mu ** 0.5, "J": 1.0 / mu, "J_nominal": 0.5,

@@ -13,6 +13,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from .curve_md import curve_section as _curve, selection_section as _selection
 from .markdown import fmt, fmt_vec, md_matrix, md_table, short
 
 __all__ = ["STATUS_WORDS", "tune_markdown"]
@@ -148,25 +149,6 @@ def _result(r: Mapping[str, Any]) -> list[str]:
     return lines
 
 
-def _selection(sel: Mapping[str, Any] | None) -> list[str]:
-    """How the tuned point was chosen (a named μ or a fault energy budget)."""
-    if sel is None:
-        return []
-    lines = [f"**How the tuned point was chosen** ({sel['status']}): {sel['reason']}.", ""]
-    if sel["rule"] == "fault_energy" and sel["candidates"]:
-        E = sel["fault_energy"]
-        lines += [f"For every fault of energy τΣ‖φ‖² + δᵀP0δ ≤ E = {fmt(E, 'g')} the worst-case "
-                  "cost is at most J*(μ) + μE at each μ below (local: J* is the value at the "
-                  "maximum the solver reached, a concave one); e* is the worst fault's own "
-                  "energy there.", "",
-                  md_table(["μ", "J*", "e*", "J* + μE"],
-                           [[fmt(c["mu"], ".5g"), fmt(c["J"], ".5g"),
-                             fmt(c["worst_fault_energy"], ".4g"),
-                             ("**" + fmt(c["bound"], ".5g") + "**") if c["mu"] == sel["mu"]
-                             else fmt(c["bound"], ".5g")] for c in sel["candidates"]]), ""]
-    return lines
-
-
 def _at_bounds(at_bounds: Sequence[Mapping[str, Any]]) -> list[str]:
     """The gains held at a bound, in words (empty when none is)."""
     if not at_bounds:
@@ -259,36 +241,6 @@ def _mu_star(m: Mapping[str, Any] | None, selected: bool = False,
                   + ("" if s0 is None else f", stage-0 block V_xx(0) − 2μP0 ≤ {fmt(s0, '.4g')} < 0")
                   + " (every pivot in result.json, `mu_star.certificate.pivots`).", ""]
     return lines
-
-
-def _curve(c: Mapping[str, Any] | None) -> list[str]:
-    """The robustness–performance curve as a table (issue 13, item 3)."""
-    if not c or not c.get("points"):
-        return []
-    rows = []
-    for p in c["points"]:
-        g = p["gains"]
-        gains = "; ".join(fmt_vec(g[key], ".4g") for key in ("K_P", "K_D", "K_I"))
-        mu = fmt(p["mu"], ".5g") + (" (tuned)" if p.get("tuned") else "")
-        off = ", off branch" if p.get("on_branch") is False else ""
-        rows.append([mu, fmt(p["gamma"], ".5g"), fmt(p["J"], ".5g"), fmt(p["J_nominal"], ".5g"),
-                     gains, fmt(p["slowest_pole"]["re"], ".3g"),
-                     ", ".join(p["active"]) or "none", p["status"] + off])
-    head = ["μ", "γ", "J*", "J(φ = 0)", "K_P; K_D; K_I", "slowest pole (1/s)", "active", "status"]
-    return ([f"**Robustness against performance** (`curve.png`; result.json `curve`): at each μ "
-             f"the best gains whose fault player's problem stays concave at its maximum (a "
-             f"constrained saddle point; KKT multipliers in result.json). Fault-free optimum "
-             f"J = {fmt(c['J_free'], '.5g')}; {c['reason']}. Each point is local; \"off "
-             f"branch\" marks a maximum that the ascent from w = 0, μ stepped down from 2μ, "
-             f"does not reach (concave, but a worst case only locally).", ""]
-            + [md_table(head, rows), ""] + _unconverged(c["points"]))
-
-
-def _unconverged(points) -> list[str]:
-    """Why each curve point that is not a KKT point ended as it did (result.json ``reason``)."""
-    why = [f"- μ = {fmt(p['mu'], '.5g')}, {p['status']}: {p['reason']}" for p in points
-           if p["status"] != "converged" and p.get("reason")]
-    return ["Curve points that are not KKT points, and why:", ""] + why + [""] if why else []
 
 
 SLOW = 10.0  # a pole is flagged when its time constant exceeds SLOW × the horizon t_f
