@@ -51,13 +51,17 @@ class Objective:
         self.fn, self.budget_s = fn, budget_s
         self.best, self.best_theta, self.evaluations = math.inf, None, 0
         self.t0 = time.perf_counter()
+        self.last_start = self.refused_at = None  # s after t0: the last evaluation, the first refusal
 
     def over(self) -> bool:
         return time.perf_counter() - self.t0 >= self.budget_s
 
     def __call__(self, theta) -> float:
         if self.over():
+            if self.refused_at is None:
+                self.refused_at = time.perf_counter() - self.t0
             raise OutOfBudget
+        self.last_start = time.perf_counter() - self.t0
         theta = np.asarray(theta, dtype=np.float64)
         self.evaluations += 1
         mu = self.fn(theta)

@@ -29,7 +29,12 @@ def test_method_meets_its_budget_and_finds_a_known_minimum(name):
     bench.METHODS[name](objective, np.zeros(3), 0)
     import time
     elapsed = time.perf_counter() - objective.t0
-    assert objective.evaluations > 0 and elapsed < BUDGET + 1.0, (name, elapsed)
+    # No evaluation starts past the budget, and the method returns promptly once refused (the
+    # whole run's time is not asserted: a loaded machine stalls it; measured 4.2 s against 3 s
+    # with four test processes on two cores). A method that stops by itself first is fine.
+    assert objective.evaluations > 0 and objective.last_start < BUDGET, (name, objective.last_start)
+    if objective.refused_at is not None:
+        assert elapsed - objective.refused_at < 1.0, (name, elapsed, objective.refused_at)
     # The value at the start is 1 + 3 (log 2)² = 2.44; every method must get well below it.
     assert objective.best < 1.05, (name, objective.best, objective.evaluations)
     assert np.all(np.abs(objective.best_theta) <= bench.BOX + 1e-12)
