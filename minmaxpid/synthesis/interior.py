@@ -24,14 +24,11 @@ constraints' own curvature −Σλ_i∇²c_i is not available (it would need fou
 is learnt by a structured secant update of the Lagrangian's gradient (without one the solve at
 1.3 μ* on the paper's robot ended after 22 iterations with no acceptable step). The update is
 Powell's damped BFGS, which keeps the learnt part positive semi-definite, and it starts afresh
-at every barrier weight. Why not symmetric rank one (the update until 2026-12): the wall's
-members are eigenvalues that cross near the solution, so their gradients jump from one iterate
-to the next, and SR1 turned those jumps into curvature of either sign, up to −2·10³ against
-a largest eigenvalue of 4·10³ (1.3 μ*, N = 500); the full steps then wandered, with the
-stationarity between 10⁻² and 1 for 17 iterations at one weight. Measured on that point from
-μ*'s gains (40 iterations each): SR1 J = 0.41164, not a KKT point; damped BFGS 0.41054; damped
-BFGS restarted per weight 0.41025, a KKT point (a restart at ρ = 10⁻⁴ with 36 more SR1
-iterations had reached 0.41022). The sum is made positive definite by its eigenvalues'
+at every barrier weight. Not symmetric rank one: the wall's members are eigenvalues that cross
+near the solution, their gradients jump between iterates, and SR1 turned the jumps into
+curvature of either sign (at 1.3 μ* on the paper's robot it ended 40 iterations short of a KKT
+point, damped BFGS restarted per weight reached one; docs/decisions.md has the measurements).
+The sum is made positive definite by its eigenvalues'
 absolute values, at least 10⁻⁸ of the largest.
 
 The line search. Backtracking from α = 1 (at most the fraction 0.99 of the way to a bound),
