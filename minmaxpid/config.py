@@ -26,19 +26,18 @@ Schema (tables and keys; ``*`` = required; every other key has the default shown
                   max_bisection_steps (60), descent_iterations (20; 0 = no threshold descent),
                   certify_iterations (5; L-BFGS-B iterations of μ* = min over the gains of the
                   certified threshold μ_c(k); 0 = not computed), curve_points (8; points of the
-                  robustness–performance curve, at least 2; 0 = no curve), coarse_N ("auto";
-                  the grid of the robust synthesis's searches: "auto" = the rule of
-                  minmaxpid.synthesis.grid, 0 = the problem's own grid, or a step count
-                  dividing N)
+                  robustness–performance curve, at least 2; 0 = no curve), coarse_N ("auto" =
+                  the rule of minmaxpid.synthesis.grid for the searches' grid, 0 = the problem's
+                  own, or a step count dividing N), workers ("auto"; 1, or 2: the curve beside
+                  the bisection, in a second process)
     [synthesis]   which gains the synthesis reports (at most one key; none = the bisection's):
                   mu (a named L2-gain weight: its constrained saddle point, no bisection), gamma
                   (= √mu), fault_energy (a fault energy budget E: the curve's point of least
                   J* + μE; minmaxpid.synthesis.selection); all need certify_iterations ≥ 1,
                   fault_energy curve_points ≥ 2
     [evaluation]  settings of ``minmaxpid evaluate`` (see :class:`EvaluationSettings`; every key
-                  optional): scenarios (path relative to this file, or "default"), samples
-                  (int ≥ 0), seed (int ≥ 0), rtol, resolution (s), gravity ("true" | "measured"),
-                  batch_size (int ≥ 1)
+                  optional): scenarios (a path relative to this file, or "default"), samples,
+                  seed (int ≥ 0), rtol, resolution (s), gravity ("true" | "measured"), batch_size
     [evaluation.gains.<name>]  K_P*, K_D*, K_I* ([n] positive diagonals): a named gain set
 
 Numbers may be written as strings in a tiny, safe expression language: numeric literals, the
@@ -88,7 +87,8 @@ _SCHEMA: dict[str, dict[str, Any]] = {
     "constraints": {"min_decay": 0.0, "min_damping": 0.0},
     "solver": {"newton_tol": 1e-4, "bisection_tol": 1e-3, "max_newton_iterations": 50,
                "max_bisection_steps": 60, "descent_iterations": 20,
-               "certify_iterations": 5, "curve_points": 8, "coarse_N": "auto"},
+               "certify_iterations": 5, "curve_points": 8, "coarse_N": "auto",
+               "workers": "auto"},
     "synthesis": {"mu": None, "gamma": None, "fault_energy": None},
     # None = not set: `minmaxpid evaluate` then uses its own default (EvaluationSettings).
     "evaluation": {"scenarios": None, "samples": None, "seed": None, "rtol": None,
@@ -242,8 +242,8 @@ class _Builder(RobotTables):
             value = self.get("solver", key)
             # Tolerances may be expressions ("1e-4"); iteration counts must be TOML integers.
             values[key] = self.number(where, key, value) if key.endswith("_tol") else value
-        if values["coarse_N"] == "auto":  # TOML has no null: the automatic grid
-            values["coarse_N"] = None
+        for key in ("coarse_N", "workers"):  # TOML has no null: "auto" is the default
+            values[key] = None if values[key] == "auto" else values[key]
         chosen = {key: self.number("[synthesis]", key, self.get("synthesis", key))
                   for key in _SCHEMA["synthesis"] if self.get("synthesis", key) is not None}
         for key, v in chosen.items():

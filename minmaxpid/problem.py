@@ -87,7 +87,9 @@ class SolverOptions:
     it reports: ``mu`` (a named L2-gain weight) or ``fault_energy`` (a fault energy budget E,
     the point of the smallest bound J* + μE), at most one; None = the bisection's
     (:mod:`minmaxpid.synthesis.selection`). ``coarse_N``: the grid of the robust synthesis's
-    searches (None = automatic, 0 = the problem's own; :mod:`minmaxpid.synthesis.grid`)."""
+    searches (None = automatic, 0 = the problem's own; :mod:`minmaxpid.synthesis.grid`).
+    ``workers``: processes the robust synthesis may use, 1 or 2 (the curve beside the
+    bisection, :mod:`minmaxpid.synthesis.background`); None = 2 where two cores are usable."""
 
     newton_tol: float = 1e-4
     bisection_tol: float = 1e-3
@@ -99,6 +101,7 @@ class SolverOptions:
     mu: float | None = None
     fault_energy: float | None = None
     coarse_N: int | None = None
+    workers: int | None = None
 
     def __post_init__(self):
         for name in ("newton_tol", "bisection_tol"):
@@ -117,6 +120,14 @@ class SolverOptions:
             raise ValueError("curve_points must be 0 (no curve) or at least 2, got 1")
         check_selection(self.mu, self.fault_energy, self.certify_iterations, self.curve_points)
         check_coarse_N(self.coarse_N)
+        check_workers(self.workers)
+
+
+def check_workers(workers) -> None:
+    """None (automatic: 2 where two cores are usable) or 1 or 2."""
+    if workers is not None and (isinstance(workers, bool) or workers not in (1, 2)):
+        raise ValueError(f"workers must be \"auto\", 1 (one process) or 2 (the curve in a second "
+                         f"process beside the bisection), got {workers!r}")
 
 
 def check_coarse_N(coarse_N) -> None:

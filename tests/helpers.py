@@ -231,3 +231,8 @@ def run_main(argv) -> tuple[int, str, str]:
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         rc = main([str(a) for a in argv])
     return rc, out.getvalue(), err.getvalue()
+
+
+def affinity(progress=None) -> list[int]:
+    """The cores this process may run on (tests/test_background.py calls it in a child)."""
+    return sorted(os.sched_getaffinity(0))

@@ -27,7 +27,8 @@ def curve_section(c: Mapping[str, Any] | None) -> list[str]:
              f"constrained saddle point; KKT multipliers in result.json). Fault-free optimum "
              f"J = {fmt(c['J_free'], '.5g')}; {c['reason']}. Each point is local; \"off "
              f"branch\" marks a maximum that the ascent from w = 0, μ stepped down from 2μ, "
-             f"does not reach (concave, but a worst case only locally).", ""]
+             f"does not reach (concave, but a worst case only locally)."
+             + (f" Computed in {c['computed_in']}." if c.get("computed_in") else ""), ""]
             + [md_table(head, rows), ""] + _unconverged(c["points"]))
 
 

@@ -68,7 +68,9 @@ class ProgressPrinter:
                      "the coarse minimiser's μ_c there, then quasi-Newton steps")
         elif event.get("event") == "curve start":
             self.say(f"robustness–performance curve: constrained saddle points from just above "
-                     f"μ* (at least {event['points']} points)")
+                     f"μ* (at least {event['points']} points)"
+                     + (", in a process of its own beside the bisection's" if event.get("background")
+                        else ""))
         elif event.get("event") == "fault-free optimum":
             self.say("the fault-free optimum min over the gains of J(φ = 0) (the curve's end, "
                      "and a start for μ*)")

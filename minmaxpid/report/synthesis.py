@@ -331,6 +331,7 @@ def _curve(synthesis: "Synthesis", n: int) -> dict[str, Any] | None:
         point["gains"] = _gains(point["gains"], n)
         point["tuned"] = chosen is not None and point["mu"] == chosen
     out["fault_free"] = synthesis.initial.get("curve", {}).get("fault_free")
+    out["computed_in"] = synthesis.initial.get("curve_process")  # beside the bisection or not
     out["note"] = ("constrained saddle points: at each mu the best gains whose fault player's "
                    "problem stays concave at its maximum (KKT; active lists the constraints that "
                    "bind, the concavity wall among them); J is the worst case at mu, J_nominal "

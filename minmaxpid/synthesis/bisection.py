@@ -30,15 +30,16 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
 from ..constraints import feasible_gains
 from .._jax import jnp
 from . import riccati
+from .background import locked, run_beside
 from .certified import certified_threshold
-from .curve import robustness_curve
+from .curve_run import CurveRun
 from .game import Game
 from .grid import COARSE_ITERATIONS, coarse_steps, on_grid, refine_smallest_mu
 from .initialise import descend_threshold
@@ -92,25 +93,6 @@ def _fault_free(game: Game, options: SynthesisOptions, k_start, info: dict):
         return None
     info["fault_free"] = {"status": free.status, "J": free.J, "gains": free.k.tolist()}
     return free if math.isfinite(free.J) and free.J > 0 else None
-
-
-def _curve(game: Game, smallest: SmallestMu, free, options: SynthesisOptions, progress,
-           info: dict):
-    """The robustness–performance curve from μ*'s gains and maximum; never fatal (like μ*)."""
-    th = smallest.threshold
-    try:
-        if progress is not None:
-            progress({"event": "curve start", "points": options.curve_points})
-        if free is None:
-            raise ValueError(f"no fault-free optimum: {info.get('fault_free')}")
-        info["curve"] = {"fault_free": info["fault_free"]}
-        named = () if options.mu is None or not options.mu > smallest.mu else (options.mu,)
-        return robustness_curve(game, (th.k, th.delta, th.phi), smallest.mu, J_free=free.J,
-                                points=options.curve_points, options=options.newton,
-                                extra=named, progress=progress)
-    except Exception as exc:  # noqa: BLE001 — the curve is reported beside the bisection
-        info["curve"] = {"error": f"{type(exc).__name__}: {exc}"}
-        return None
 
 
 def _from_the_saddle(game: Game, smallest: SmallestMu, proof, best: Saddle, progress):
@@ -175,6 +157,7 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         :class:`Synthesis`.
     """
     t0 = time.perf_counter()
+    progress = locked(progress)  # the curve's process reports from a thread of its own
     game = Game.from_preset(problem, preset) if game is None else game
     options = SynthesisOptions.from_problem(game.problem) if options is None else options
     if options.selects and game.preset == "paper":
@@ -254,13 +237,43 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
             progress({"event": "smallest mu found", "mu": smallest.mu, "status": smallest.status,
                       "evaluations": smallest.evaluations})
 
-    def curve_from(smallest):
-        if options.curve_points > 0 and smallest is not None and smallest.threshold is not None:
-            return _curve(game, smallest, free, options, progress, info)
-        return None
-
+    curve = CurveRun(game, free, options, progress, info)
     if options.selects:  # no bisection: the curve at once, from the search's μ*
-        return _selected(game, smallest, proof, curve_from(smallest), options, progress, info, t0)
+        return _selected(game, smallest, proof, curve.now(smallest), options, progress, info, t0)
+    try:
+        # With two workers, the curve and the bisection each run in a process of their own,
+        # pinned to a core of its own (.background), and this one waits.
+        if curve.start(smallest, core=1):
+            bis = run_beside(bisect_mu, dict(game=game, options=options, k_start=k_start,
+                                             mu_start=mu_start), progress, core=0)
+        else:
+            bis = bisect_mu(game, options, k_start, mu_start, progress)
+        if bis.best is not None and smallest is not None:  # before the curve (just above μ*)
+            smallest, proof = _from_the_saddle(game, smallest, proof, bis.best, progress)
+        return Synthesis(bis.status, bis.reason, game.preset, game, bis.mu,
+                         None if bis.mu is None else math.sqrt(bis.mu), bis.lo, bis.best,
+                         bis.trials, info, time.perf_counter() - t0, smallest, proof,
+                         curve.collect(smallest))
+    finally:
+        curve.cancel()  # nothing left when collected; else the bisection raised: stop it too
+
+
+class Bisection(NamedTuple):
+    """What :func:`bisect_mu` found: status and reason (Synthesis's), the bracket [lo, mu]
+    (mu None without a feasible trial), the saddle point at mu, every trial."""
+
+    status: str
+    reason: str
+    lo: float
+    mu: float | None
+    best: Saddle | None
+    trials: tuple[Trial, ...]
+
+
+def bisect_mu(game: Game, options: SynthesisOptions, k_start, mu_start: float,
+              progress: Callable[[dict], None] | None = None) -> Bisection:
+    """The bracket and the bisection on μ from the threshold-descent point k_start, whose
+    concavity threshold is mu_start (the module docstring)."""
     start = game.zero_point(k_start)
     trials: list[Trial] = []
     lo, hi = 0.0, math.inf
@@ -298,11 +311,8 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
             break
         mu *= 2.0
     if best is None:
-        curve = curve_from(smallest)
-        return Synthesis("no feasible mu", f"no μ up to {mu:.4g} reached a saddle point; last: "
-                         f"{trials[-1].status}: {trials[-1].reason}", game.preset, game, None, None,
-                         lo, None, tuple(trials), info, time.perf_counter() - t0, smallest, proof,
-                         curve)
+        return Bisection("no feasible mu", f"no μ up to {mu:.4g} reached a saddle point; last: "
+                         f"{trials[-1].status}: {trials[-1].reason}", lo, None, None, tuple(trials))
 
     # Starts known to be good: the threshold-descent point and every feasible saddle point,
     # each with its own concavity threshold μ_c (the smallest μ it can start from).
@@ -351,8 +361,4 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
             f"{options.bisection_tol:g})")
     else:
         status, reason = best.status, best.reason
-    if smallest is not None:  # before the curve, which starts just above μ*
-        smallest, proof = _from_the_saddle(game, smallest, proof, best, progress)
-    curve = curve_from(smallest)
-    return Synthesis(status, reason, game.preset, game, hi, math.sqrt(hi), lo, best, tuple(trials),
-                     info, time.perf_counter() - t0, smallest, proof, curve)
+    return Bisection(status, reason, lo, hi, best, tuple(trials))

@@ -9,7 +9,7 @@ import dataclasses
 
 import numpy as np
 
-from ..problem import check_coarse_N, check_selection
+from ..problem import check_coarse_N, check_selection, check_workers
 from .bounds import DEFAULT_CEILING, DEFAULT_FLOOR, gains_at_bounds
 from .bounds import status_line as _status_line
 from .curve import Curve
@@ -122,6 +122,7 @@ class SynthesisOptions:
     coarse_N: int | None = None  # the searches' grid (.grid): None = automatic, 0 = none
     mu: float | None = None            # a named μ: its constrained saddle point, no bisection
     fault_energy: float | None = None  # a budget E: the curve's point of least J* + μE
+    workers: int | None = None   # processes: 1, 2 (the curve beside the bisection), None = auto
 
     def __post_init__(self):
         if not (0 < self.bisection_tol < 1):
@@ -131,6 +132,7 @@ class SynthesisOptions:
             raise ValueError(f"curve_points must be 0 or an integer ≥ 2, got {c!r}")
         check_selection(self.mu, self.fault_energy, self.certify_iterations, c)
         check_coarse_N(self.coarse_N)
+        check_workers(self.workers)
 
     @property
     def selects(self) -> bool:
@@ -144,5 +146,5 @@ class SynthesisOptions:
                    s.bisection_tol, s.max_bisection_steps, descend=s.descent_iterations > 0,
                    descent_iterations=max(1, s.descent_iterations),
                    certify_iterations=s.certify_iterations, curve_points=s.curve_points,
-                   coarse_N=s.coarse_N,
-                   mu=s.mu, fault_energy=s.fault_energy)
+                   coarse_N=s.coarse_N, mu=s.mu, fault_energy=s.fault_energy,
+                   workers=s.workers)

@@ -1,0 +1,208 @@
+"""A synthesis phase in a Python process of its own, pinned to one core.
+
+    job = Background.start(function, kwargs, progress, core)   # a str: it cannot leave here
+    job.result() -> what function(**kwargs, progress=...) returned (or raises BackgroundError)
+    job.cancel()
+    run_beside(function, kwargs, progress, core)   # start and wait; here where it cannot start
+
+With two workers (:mod:`.curve_run`), the robustness–performance curve, which needs only μ* and
+the fault-free optimum, runs in one such process while the bisection runs in another, each on a
+core of its own, and the synthesis's process waits (:func:`.bisection.synthesize`).
+
+Why processes, and why pinned (measured on the 2-core machine, a jitted 4000-step scan of
+36 × 36 solves, the time per call): alone, 0.125 s; two threads of one process, no faster than
+one after the other; two processes side by side and free to use both cores, 0.63 s each (JAX
+sizes its CPU thread pool to the cores it may use, and the two pools fight over them); one of
+them pinned to a core, 0.20 and 0.30 s; both pinned, each to its own core, 0.113 s each. A
+process must be pinned before JAX starts: pinned afterwards, its two-thread pool on one core
+did not finish in ten minutes. So the caller's process, whose JAX is running, does not compute
+while its children do.
+
+Why ``subprocess`` and not ``multiprocessing``: multiprocessing's spawn and forkserver start
+methods import the caller's ``__main__`` again in the child, which runs a user's script without
+an ``if __name__ == "__main__"`` guard a second time; fork is unsafe once JAX has started its
+threads. The child is ``python -m minmaxpid.synthesis._worker``: it reads one pickled call from
+its stdin and writes length-prefixed pickled messages to its stdout (progress events, then the
+result). The settings that decide the compiled code are this process's: the XLA flags (the
+inherited environment), the persistent compilation cache folder, and this copy of minmaxpid
+(first on the child's PYTHONPATH).
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import struct
+import subprocess
+import sys
+import threading
+from typing import Callable
+
+from .._jax import jax
+
+HEADER = struct.Struct("<Q")  # the length of each pickled message
+
+
+class BackgroundError(RuntimeError):
+    """The background call could not run there (``setup``: True) or it raised (False)."""
+
+    def __init__(self, message: str, setup: bool):
+        super().__init__(message)
+        self.setup = setup
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the system tells it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # not Linux
+        return os.cpu_count() or 1
+
+
+def pinned_core(index: int) -> int:
+    """The index^th usable core (modulo their number), as the system numbers it."""
+    try:
+        cores = sorted(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return index
+    return cores[index % len(cores)]
+
+
+def write_message(stream, message) -> None:
+    data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
+    stream.write(HEADER.pack(len(data)))
+    stream.write(data)
+    stream.flush()
+
+
+def read_message(stream):
+    """The next message, or None at the end of the stream."""
+    head = stream.read(HEADER.size)
+    if len(head) < HEADER.size:
+        return None
+    (size,) = HEADER.unpack(head)
+    data = stream.read(size)
+    if len(data) < size:
+        return None
+    return pickle.loads(data)
+
+
+class Background:
+    """One call running in a child process; its progress events are relayed to ``progress``
+    from a thread of this process (so ``progress`` must tolerate calls from two threads:
+    :func:`locked` makes any callable do)."""
+
+    def __init__(self, process: subprocess.Popen, progress: Callable[[dict], None] | None):
+        self._process = process
+        self._progress = progress
+        self._outcome = None
+        self._thread = threading.Thread(target=self._relay, name="minmaxpid-background",
+                                        daemon=True)
+        self._thread.start()
+
+    @classmethod
+    def start(cls, function: Callable, kwargs: dict,
+              progress: Callable[[dict], None] | None = None,
+              core: int | None = None) -> "Background | str":
+        """Start ``function(**kwargs, progress=...)`` in a child process.
+
+        ``function`` must be importable by its module and name. ``core``: pin the child to the
+        core^th of this process's usable cores (counted modulo their number) before it starts
+        JAX, so that JAX sizes its thread pool to that one core. Returns the running job, or a
+        sentence saying why the call cannot leave this process (its arguments do not pickle,
+        e.g. a robot defined by a lambda; the child cannot be started)."""
+        call = (function.__module__, function.__qualname__, kwargs,
+                jax.config.jax_compilation_cache_dir or None)
+        try:
+            payload = pickle.dumps(call, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception as exc:  # noqa: BLE001 — any pickling failure means "run it here"
+            return f"its arguments cannot be sent to another process ({type(exc).__name__}: {exc})"
+        # The child imports this copy of minmaxpid, wherever the interpreter would find another.
+        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+            [root] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+        try:
+            pin = [] if core is None else ["--core", str(pinned_core(core))]
+            process = subprocess.Popen([sys.executable, "-m", "minmaxpid.synthesis._worker", *pin],
+                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+        except OSError as exc:
+            return f"no second process could be started ({exc})"
+        try:
+            process.stdin.write(payload)
+            process.stdin.close()
+        except OSError as exc:
+            process.kill()
+            process.wait()
+            return f"the second process did not take its work ({exc})"
+        return cls(process, progress)
+
+    def _relay(self) -> None:
+        stream = self._process.stdout
+        while True:
+            try:
+                message = read_message(stream)
+            except Exception as exc:  # noqa: BLE001 — a truncated or foreign message
+                self._outcome = ("setup", f"an unreadable message ({type(exc).__name__}: {exc})")
+                break
+            if message is None:
+                break
+            kind, body = message
+            if kind == "progress":
+                if self._progress is not None:
+                    self._progress(body)
+            else:
+                self._outcome = (kind, body)
+                break
+        stream.close()
+
+    def result(self):
+        """Wait for the call; its return value. Raises :class:`BackgroundError`."""
+        self._thread.join()
+        code = self._process.wait()
+        if self._outcome is None:
+            raise BackgroundError(f"the second process ended (exit code {code}) without a result",
+                                  setup=True)
+        kind, body = self._outcome
+        if kind == "result":
+            return body
+        raise BackgroundError(body, setup=(kind == "setup"))
+
+    def cancel(self) -> None:
+        """Stop the child (its result is not needed)."""
+        if self._process.poll() is None:
+            self._process.kill()
+        self._process.wait()
+        self._thread.join()
+
+
+def run_beside(function: Callable, kwargs: dict, progress: Callable[[dict], None] | None,
+               core: int | None = None):
+    """``function(**kwargs, progress=progress)`` in a child process pinned to ``core``, waiting
+    for it; in this process where it cannot run there (a setup failure). A call that raised
+    there raises :class:`BackgroundError` here."""
+    job = Background.start(function, kwargs, progress, core)
+    if not isinstance(job, str):
+        try:
+            return job.result()
+        except BackgroundError as exc:
+            if not exc.setup:
+                raise
+        finally:
+            job.cancel()
+    return function(**kwargs, progress=progress)
+
+
+def locked(progress: Callable[[dict], None] | None) -> Callable[[dict], None] | None:
+    """``progress`` behind a lock, for calls from this thread and the relay's."""
+    if progress is None:
+        return None
+    lock = threading.Lock()
+
+    def call(event: dict) -> None:
+        with lock:
+            progress(event)
+
+    return call
+
+
+__all__ = ["Background", "BackgroundError", "locked", "pinned_core", "run_beside", "usable_cores"]

@@ -1,0 +1,185 @@
+"""The curve in a second process beside the bisection (minmaxpid.synthesis.background, curve_run).
+
+The reference is the same call in this process: the second process must return the same numbers
+bit for bit (the same compiled code on the same machine) and relay the same progress events.
+Its failures are outcomes, not crashes: arguments that do not pickle run here, a call that cannot
+be made there says so (setup), a call that raises there raises here with its message; a running
+job is stopped when the synthesis no longer needs it. Bad values of the new key are refused.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import LINEAR_JOINT, affinity, joint_game
+
+from minmaxpid.config import ConfigError, problem_from_dict
+from minmaxpid.synthesis import NewtonOptions, SynthesisOptions, solve_saddle, tune_nominal
+from minmaxpid.synthesis.background import (Background, BackgroundError, locked, pinned_core,
+                                            run_beside)
+from minmaxpid.synthesis.certified import certified_threshold
+from minmaxpid.synthesis.curve_run import CurveRun, workers
+
+pytestmark = LINEAR_JOINT
+
+OPTIONS = NewtonOptions(tol=1e-7)
+
+
+def test_a_saddle_solve_there_equals_one_here_bit_for_bit():
+    game = joint_game()
+    mu = 3.0 * certified_threshold(game, game.problem.k0).mu_c
+    here_events, there_events = [], []
+    here = solve_saddle(game, mu, None, OPTIONS, here_events.append)
+    job = Background.start(solve_saddle, dict(game=game, mu=mu, start=None, options=OPTIONS),
+                           locked(there_events.append))
+    assert isinstance(job, Background), job
+    there = job.result()
+    assert there.status == here.status == "converged", there.reason
+    assert there.J == here.J and there.iterations == here.iterations
+    for name in ("k", "delta", "phi"):
+        np.testing.assert_array_equal(np.asarray(getattr(there, name)),
+                                      np.asarray(getattr(here, name)))
+    assert [e["event"] for e in there_events] == [e["event"] for e in here_events]
+    assert [e.get("J") for e in there_events] == [e.get("J") for e in here_events]
+
+
+def test_what_cannot_leave_this_process_is_said_before_any_work():
+    game = joint_game()
+    why = Background.start(solve_saddle, dict(game=game, mu=lambda: 1.0), None)
+    assert isinstance(why, str) and "cannot be sent to another process" in why
+
+
+
+def test_a_call_the_child_cannot_make_is_a_setup_failure():
+    def nested(progress=None):
+        return 1
+
+    job = Background.start(nested, {}, None)
+    assert isinstance(job, Background)
+    with pytest.raises(BackgroundError, match="test_background|nested") as info:
+        job.result()
+    assert info.value.setup
+
+
+def test_a_call_that_raises_there_raises_here_with_its_message():
+    game = joint_game()
+    job = Background.start(solve_saddle, dict(game=game, mu=-1.0), None)
+    with pytest.raises(BackgroundError, match="mu") as info:
+        job.result()
+    assert not info.value.setup
+
+
+def test_the_child_runs_on_the_core_it_is_given(monkeypatch):
+    tests = str(Path(__file__).parent)  # where the child finds helpers.affinity
+    monkeypatch.setenv("PYTHONPATH", tests)
+    for core in (0, 1):
+        job = Background.start(affinity, {}, None, core=core)
+        assert job.result() == [pinned_core(core)]
+    assert run_beside(affinity, {}, None, core=None) == sorted(os.sched_getaffinity(0))
+
+
+def test_cancel_stops_the_child():
+    game = joint_game()
+    mu = 3.0 * certified_threshold(game, game.problem.k0).mu_c
+    job = Background.start(solve_saddle, dict(game=game, mu=mu, options=OPTIONS), None)
+    job.cancel()
+    assert job._process.poll() is not None
+
+
+@pytest.fixture(scope="module")
+def start():
+    """A stand-in for μ*: the initial gains' certified threshold and its maximum."""
+    game = joint_game()
+    th = certified_threshold(game, game.problem.k0)
+    assert th.status == "converged", th.reason
+    free = tune_nominal(game, OPTIONS)
+    return game, types.SimpleNamespace(mu=th.mu_c, threshold=th), free
+
+
+def test_the_curve_beside_equals_the_curve_here(start):
+    game, smallest, free = start
+    options = SynthesisOptions(newton=OPTIONS, curve_points=2, workers=2)
+    info = {"fault_free": {"J": free.J}}
+    events = []
+    run = CurveRun(game, free, options, locked(events.append), info)
+    assert run.start(smallest, core=1)
+    assert info["curve_process"] == "a process of its own, beside the bisection's"
+    there = run.collect(smallest)
+    here_info = {"fault_free": {"J": free.J}}
+    here = CurveRun(game, free, SynthesisOptions(newton=OPTIONS, curve_points=2, workers=1),
+                    None, here_info).now(smallest)
+    assert there is not None and here is not None, info
+    assert len(there.points) == len(here.points) >= 2
+    for a, b in zip(there.points, here.points):
+        assert (a.mu, a.J, a.status, a.active) == (b.mu, b.J, b.status, b.active)
+        np.testing.assert_array_equal(a.k, b.k)
+    assert [e["mu"] for e in events if e["event"] == "curve"] == [p.mu for p in there.points]
+    assert there.reason == here.reason and math.isfinite(there.J_free)
+
+
+def test_a_curve_from_an_old_mu_star_is_not_used(start):
+    """μ* moved after the bisection: the second process's curve is stopped, the curve computed
+    here from the new μ*."""
+    game, smallest, free = start
+    info = {"fault_free": {"J": free.J}}
+    run = CurveRun(game, free, SynthesisOptions(newton=OPTIONS, curve_points=2, workers=2),
+                   None, info)
+    run.start(smallest)
+    job = run._job
+    moved = types.SimpleNamespace(mu=smallest.mu, threshold=smallest.threshold)
+    curve = run.collect(moved)
+    assert job._process.poll() is not None
+    assert "moved μ*" in info["curve_process"] and curve is not None
+
+
+def test_automatic_workers_need_two_cores_and_the_compilation_cache(monkeypatch):
+    import minmaxpid.synthesis.curve_run as curve_run
+    assert not curve_run.cache_on()  # tests/conftest.py: MINMAXPID_JAX_CACHE=off
+    monkeypatch.setattr(curve_run, "usable_cores", lambda: 2)
+    assert workers(SynthesisOptions()) == 1  # each new process would compile afresh
+    assert workers(SynthesisOptions(workers=2)) == 2
+    monkeypatch.setattr(curve_run, "cache_on", lambda: True)
+    assert workers(SynthesisOptions()) == 2
+    monkeypatch.setattr(curve_run, "usable_cores", lambda: 1)
+    assert workers(SynthesisOptions()) == 1 and workers(SynthesisOptions(workers=1)) == 1
+
+
+@pytest.mark.parametrize("bad", [0, 3, -1, 1.5, True, "two"])
+def test_bad_workers_are_refused(bad):
+    with pytest.raises(ValueError, match="workers"):
+        SynthesisOptions(workers=bad)
+    data = {"robot": {"model": "linear_joint"}, "task": {"q0": [0.0], "qd": [0.5]},
+            "gains": {"K_P": [100.0], "K_D": [30.0], "K_I": [20.0]}}
+    with pytest.raises(ConfigError, match="workers"):
+        problem_from_dict({**data, "solver": {"workers": bad}}, source="x.toml")
+    assert problem_from_dict({**data, "solver": {"workers": "auto"}}).solver.workers is None
+    assert problem_from_dict({**data, "solver": {"workers": 1}}).solver.workers == 1
+
+
+def test_synthesize_with_two_workers_matches_one_worker():
+    """The whole robust synthesis, the bisection and the curve each in a pinned child, against
+    the same synthesis in this process: the same trials, μ_u, tuned gains and curve, bit for
+    bit."""
+    from minmaxpid.synthesis import synthesize
+    game = joint_game()
+    runs = {}
+    for w in (1, 2):
+        events = []
+        options = SynthesisOptions(newton=OPTIONS, descent_iterations=3, certify_iterations=2,
+                                   curve_points=2, workers=w)
+        runs[w] = (synthesize(game.problem, "robust", options, events.append, game=game), events)
+    (one, ev1), (two, ev2) = runs[1], runs[2]
+    assert one.status == two.status == "converged", (one.reason, two.reason)
+    assert two.initial["curve_process"] in ("a process of its own, beside the bisection's",
+                                            "this process: the bisection's saddle point moved μ*")
+    assert [(t.mu, t.feasible, t.kind) for t in two.trials] == \
+        [(t.mu, t.feasible, t.kind) for t in one.trials]
+    assert two.mu == one.mu and two.saddle.J == one.saddle.J
+    np.testing.assert_array_equal(two.gains, one.gains)
+    assert [(p.mu, p.J) for p in two.curve.points] == [(p.mu, p.J) for p in one.curve.points]
+    assert {e["event"] for e in ev2} == {e["event"] for e in ev1}  # relayed from the children
