@@ -20,7 +20,7 @@ from helpers import LINEAR_JOINT, affinity, joint_game
 
 from minmaxpid.config import ConfigError, problem_from_dict
 from minmaxpid.synthesis import NewtonOptions, SynthesisOptions, solve_saddle, tune_nominal
-from minmaxpid.synthesis.background import (Background, BackgroundError, locked, pinned_core,
+from minmaxpid.synthesis.background import (Background, BackgroundError, locked, pinned_cores,
                                             run_beside)
 from minmaxpid.synthesis.certified import certified_threshold
 from minmaxpid.synthesis.curve_run import CurveRun, workers
@@ -74,13 +74,25 @@ def test_a_call_that_raises_there_raises_here_with_its_message():
     assert not info.value.setup
 
 
-def test_the_child_runs_on_the_core_it_is_given(monkeypatch):
+def test_the_child_runs_on_the_cores_it_is_given(monkeypatch):
     tests = str(Path(__file__).parent)  # where the child finds helpers.affinity
     monkeypatch.setenv("PYTHONPATH", tests)
-    for core in (0, 1):
-        job = Background.start(affinity, {}, None, core=core)
-        assert job.result() == [pinned_core(core)]
-    assert run_beside(affinity, {}, None, core=None) == sorted(os.sched_getaffinity(0))
+    usable = sorted(os.sched_getaffinity(0))
+    shares = [pinned_cores(share) for share in (0, 1)]
+    for share, cores in enumerate(shares):
+        job = Background.start(affinity, {}, None, share=share)
+        assert job.result() == cores
+    if len(usable) >= 2:  # disjoint halves that cover every usable core
+        assert not set(shares[0]) & set(shares[1]) and sorted(shares[0] + shares[1]) == usable
+    assert run_beside(affinity, {}, None, share=None) == usable
+
+
+def test_the_shares_split_many_cores_in_halves(monkeypatch):
+    import minmaxpid.synthesis.background as background
+    for cores, halves in (({0, 1}, ([0], [1])), ({3, 5, 7}, ([3], [5, 7])), ({4}, ([4], [4])),
+                          (set(range(16)), (list(range(8)), list(range(8, 16))))):
+        monkeypatch.setattr(background.os, "sched_getaffinity", lambda _, c=cores: c)
+        assert (background.pinned_cores(0), background.pinned_cores(1)) == halves
 
 
 def test_cancel_stops_the_child():
@@ -107,7 +119,7 @@ def test_the_curve_beside_equals_the_curve_here(start):
     info = {"fault_free": {"J": free.J}}
     events = []
     run = CurveRun(game, free, options, locked(events.append), info)
-    assert run.start(smallest, core=1)
+    assert run.start(smallest, share=1)
     assert info["curve_process"] == "a process of its own, beside the bisection's"
     there = run.collect(smallest)
     here_info = {"fault_free": {"J": free.J}}

@@ -1,7 +1,7 @@
 """The child process of :mod:`.background`: ``python -m minmaxpid.synthesis._worker``.
 
-``--core C`` pins it to core C first. Reads one pickled call (module, function name, keyword arguments, compilation cache folder)
-from stdin, runs it with a ``progress`` that sends each event back, and writes the outcome:
+``--cores C,D,…`` pins it to those cores first. Reads one pickled call (module, function name,
+keyword arguments, compilation cache folder) from stdin, runs it with a ``progress`` that sends each event back, and writes the outcome:
 ("result", value), ("raised", "Type: message") when the function raised, ("setup", ...) when
 the call could not be made here (an argument that does not unpickle in a fresh process).
 Nothing else may reach stdout: it carries the messages; print() goes to stderr.
@@ -15,10 +15,10 @@ import sys
 
 
 def main(argv: list[str]) -> int:
-    if argv[:1] == ["--core"]:  # before JAX starts: its thread pool is sized to the affinity
+    if argv[:1] == ["--cores"]:  # before JAX starts: its thread pool is sized to the affinity
         import os
         try:
-            os.sched_setaffinity(0, {int(argv[1])})
+            os.sched_setaffinity(0, {int(c) for c in argv[1].split(",")})
         except (AttributeError, OSError):  # no affinity on this system: run unpinned
             pass
     out = sys.stdout.buffer

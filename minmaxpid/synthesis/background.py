@@ -1,13 +1,14 @@
-"""A synthesis phase in a Python process of its own, pinned to one core.
+"""A synthesis phase in a Python process of its own, pinned to its share of the cores.
 
-    job = Background.start(function, kwargs, progress, core)   # a str: it cannot leave here
+    job = Background.start(function, kwargs, progress, share)  # a str: it cannot leave here
     job.result() -> what function(**kwargs, progress=...) returned (or raises BackgroundError)
     job.cancel()
-    run_beside(function, kwargs, progress, core)   # start and wait; here where it cannot start
+    run_beside(function, kwargs, progress, share)  # start and wait; here where it cannot start
 
 With two workers (:mod:`.curve_run`), the robustness–performance curve, which needs only μ* and
-the fault-free optimum, runs in one such process while the bisection runs in another, each on a
-core of its own, and the synthesis's process waits (:func:`.bisection.synthesize`).
+the fault-free optimum, runs in one such process while the bisection runs in another, each on
+half of the usable cores (one each on a 2-core machine), and the synthesis's process waits
+(:func:`.bisection.synthesize`).
 
 Why processes, and why pinned (measured on the 2-core machine, a jitted 4000-step scan of
 36 × 36 solves, the time per call): alone, 0.125 s; two threads of one process, no faster than
@@ -59,13 +60,22 @@ def usable_cores() -> int:
         return os.cpu_count() or 1
 
 
-def pinned_core(index: int) -> int:
-    """The index^th usable core (modulo their number), as the system numbers it."""
+SHARES = 2  # the usable cores are split in this many disjoint groups, one per child
+
+
+def pinned_cores(share: int) -> list[int]:
+    """The cores of share ``share`` (modulo SHARES): a contiguous, disjoint group of this
+    process's usable cores, as the system numbers them (one core each on a 2-core machine;
+    with fewer cores than shares, they are shared)."""
     try:
         cores = sorted(os.sched_getaffinity(0))
     except (AttributeError, OSError):
-        return index
-    return cores[index % len(cores)]
+        cores = list(range(os.cpu_count() or 1))
+    if len(cores) < SHARES:
+        return [cores[share % len(cores)]]
+    size = len(cores) // SHARES
+    i = share % SHARES
+    return cores[i * size:] if i == SHARES - 1 else cores[i * size:(i + 1) * size]
 
 
 def write_message(stream, message) -> None:
@@ -103,12 +113,12 @@ class Background:
     @classmethod
     def start(cls, function: Callable, kwargs: dict,
               progress: Callable[[dict], None] | None = None,
-              core: int | None = None) -> "Background | str":
+              share: int | None = None) -> "Background | str":
         """Start ``function(**kwargs, progress=...)`` in a child process.
 
-        ``function`` must be importable by its module and name. ``core``: pin the child to the
-        core^th of this process's usable cores (counted modulo their number) before it starts
-        JAX, so that JAX sizes its thread pool to that one core. Returns the running job, or a
+        ``function`` must be importable by its module and name. ``share``: pin the child to
+        those cores (:func:`pinned_cores`) before it starts JAX, so that JAX sizes its thread
+        pool to them; None: not pinned. Returns the running job, or a
         sentence saying why the call cannot leave this process (its arguments do not pickle,
         e.g. a robot defined by a lambda; the child cannot be started)."""
         call = (function.__module__, function.__qualname__, kwargs,
@@ -122,7 +132,7 @@ class Background:
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(
             [root] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
         try:
-            pin = [] if core is None else ["--core", str(pinned_core(core))]
+            pin = [] if share is None else ["--cores", ",".join(map(str, pinned_cores(share)))]
             process = subprocess.Popen([sys.executable, "-m", "minmaxpid.synthesis._worker", *pin],
                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
         except OSError as exc:
@@ -176,11 +186,11 @@ class Background:
 
 
 def run_beside(function: Callable, kwargs: dict, progress: Callable[[dict], None] | None,
-               core: int | None = None):
-    """``function(**kwargs, progress=progress)`` in a child process pinned to ``core``, waiting
+               share: int | None = None):
+    """``function(**kwargs, progress=progress)`` in a child process pinned to ``share``, waiting
     for it; in this process where it cannot run there (a setup failure). A call that raised
     there raises :class:`BackgroundError` here."""
-    job = Background.start(function, kwargs, progress, core)
+    job = Background.start(function, kwargs, progress, share)
     if not isinstance(job, str):
         try:
             return job.result()
@@ -205,4 +215,4 @@ def locked(progress: Callable[[dict], None] | None) -> Callable[[dict], None] | 
     return call
 
 
-__all__ = ["Background", "BackgroundError", "locked", "pinned_core", "run_beside", "usable_cores"]
+__all__ = ["Background", "BackgroundError", "locked", "pinned_cores", "run_beside", "usable_cores"]

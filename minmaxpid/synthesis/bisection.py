@@ -242,10 +242,10 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         return _selected(game, smallest, proof, curve.now(smallest), options, progress, info, t0)
     try:
         # With two workers, the curve and the bisection each run in a process of their own,
-        # pinned to a core of its own (.background), and this one waits.
-        if curve.start(smallest, core=1):
+        # pinned to half of the cores (.background), and this one waits.
+        if curve.start(smallest, share=1):
             bis = run_beside(bisect_mu, dict(game=game, options=options, k_start=k_start,
-                                             mu_start=mu_start), progress, core=0)
+                                             mu_start=mu_start), progress, share=0)
         else:
             bis = bisect_mu(game, options, k_start, mu_start, progress)
         if bis.best is not None and smallest is not None:  # before the curve (just above μ*)

@@ -1,7 +1,7 @@
 """Where a synthesis computes its robustness–performance curve: beside the bisection or after it.
 
     run = CurveRun(game, free, options, progress, info)
-    run.start(smallest, core=1)     # in a pinned process of its own (.background) where it can
+    run.start(smallest, share=1)    # in a pinned process of its own (.background) where it can
     curve = run.collect(smallest)   # once μ* is final (None: no curve; info says why)
     run.cancel()
 
@@ -76,8 +76,8 @@ class CurveRun:
             self.info["curve"] = {"error": f"{type(exc).__name__}: {exc}"}
             return None
 
-    def start(self, smallest, core: int | None = None) -> bool:
-        """Start the curve in a second process (pinned to ``core``, :class:`.Background`) when
+    def start(self, smallest, share: int | None = None) -> bool:
+        """Start the curve in a second process (pinned to ``share``, :class:`.Background`) when
         :func:`workers` allows it and the game pickles; else :meth:`collect` computes it here.
         Whether it started."""
         if not self._wanted(smallest):
@@ -89,7 +89,7 @@ class CurveRun:
             kwargs = self._kwargs(smallest)
         except Exception:  # noqa: BLE001 — now() reports it, in this process
             return False
-        job = Background.start(robustness_curve, kwargs, self.progress, core)
+        job = Background.start(robustness_curve, kwargs, self.progress, share)
         if isinstance(job, str):
             self.info["curve_process"] = f"this process: {job}"
             return False
