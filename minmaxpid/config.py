@@ -28,8 +28,8 @@ Schema (tables and keys; ``*`` = required; every other key has the default shown
                   certified threshold μ_c(k); 0 = not computed), curve_points (8; points of the
                   robustness–performance curve, at least 2; 0 = no curve), coarse_N ("auto" =
                   the rule of minmaxpid.synthesis.grid for the searches' grid, 0 = the problem's
-                  own, or a step count dividing N), workers ("auto"; 1, or 2: the curve beside
-                  the bisection, in a second process)
+                  own, or a step count dividing N), workers ("auto"; 1, or 2: the bisection and
+                  the curve side by side, each in a process of its own)
     [synthesis]   which gains the synthesis reports (at most one key; none = the bisection's):
                   mu (a named L2-gain weight: its constrained saddle point, no bisection), gamma
                   (= √mu), fault_energy (a fault energy budget E: the curve's point of least

@@ -88,8 +88,9 @@ class SolverOptions:
     the point of the smallest bound J* + μE), at most one; None = the bisection's
     (:mod:`minmaxpid.synthesis.selection`). ``coarse_N``: the grid of the robust synthesis's
     searches (None = automatic, 0 = the problem's own; :mod:`minmaxpid.synthesis.grid`).
-    ``workers``: processes the robust synthesis may use, 1 or 2 (the curve beside the
-    bisection, :mod:`minmaxpid.synthesis.background`); None = 2 where two cores are usable."""
+    ``workers``: 1, or 2 (the bisection and the curve side by side, each in a process of its
+    own, :mod:`minmaxpid.synthesis.curve_run`); None = 2 where two cores are usable and the
+    compilation cache is on."""
 
     newton_tol: float = 1e-4
     bisection_tol: float = 1e-3
@@ -124,10 +125,10 @@ class SolverOptions:
 
 
 def check_workers(workers) -> None:
-    """None (automatic: 2 where two cores are usable) or 1 or 2."""
+    """None (automatic, :func:`minmaxpid.synthesis.curve_run.workers`) or 1 or 2."""
     if workers is not None and (isinstance(workers, bool) or workers not in (1, 2)):
-        raise ValueError(f"workers must be \"auto\", 1 (one process) or 2 (the curve in a second "
-                         f"process beside the bisection), got {workers!r}")
+        raise ValueError(f"workers must be \"auto\", 1 (one process) or 2 (the bisection and the "
+                         f"curve side by side in processes of their own), got {workers!r}")
 
 
 def check_coarse_N(coarse_N) -> None:

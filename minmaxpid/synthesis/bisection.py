@@ -157,7 +157,7 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         :class:`Synthesis`.
     """
     t0 = time.perf_counter()
-    progress = locked(progress)  # the curve's process reports from a thread of its own
+    progress = locked(progress)  # child processes report through relay threads (.background)
     game = Game.from_preset(problem, preset) if game is None else game
     options = SynthesisOptions.from_problem(game.problem) if options is None else options
     if options.selects and game.preset == "paper":

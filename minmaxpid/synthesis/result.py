@@ -122,7 +122,7 @@ class SynthesisOptions:
     coarse_N: int | None = None  # the searches' grid (.grid): None = automatic, 0 = none
     mu: float | None = None            # a named μ: its constrained saddle point, no bisection
     fault_energy: float | None = None  # a budget E: the curve's point of least J* + μE
-    workers: int | None = None   # processes: 1, 2 (the curve beside the bisection), None = auto
+    workers: int | None = None   # 1, 2 (bisection and curve side by side), None = auto (.curve_run)
 
     def __post_init__(self):
         if not (0 < self.bisection_tol < 1):
