@@ -299,6 +299,49 @@ def test_an_off_branch_point_falls_back_to_the_last_iterate_on_the_branch(monkey
         r, path=tuple((k * 2.0, J) for k, J in path))) is None
 
 
+def test_the_branch_watch_stops_at_the_first_tested_iterate_off_it_and_bisects_from_there(
+        monkeypatch):
+    """The watch tests only the iterates of WATCH and stops at the first off the branch (here
+    the branch ends after iterate 5: the watch passes 1 and 4 and stops at 16); the fall-back
+    then bisects between the last one it passed and the stop, never the start again."""
+    from types import SimpleNamespace
+
+    import minmaxpid.synthesis.curve as curve_mod
+    from minmaxpid.synthesis.constrained import ConstrainedSaddle
+    from minmaxpid.synthesis.saddle import NewtonOptions
+
+    game = joint_game("robust")
+    k0 = np.asarray(game.problem.k0)
+    asked = []
+
+    def on_branch(game_, options, k, mu, J):
+        i = int(round((k[0] / k0[0] - 1.0) / 0.01))
+        asked.append(i)
+        if i > 5:
+            return None
+        _, d0, f0 = game.zero_point(k)
+        return SimpleNamespace(delta=d0, phi=f0, checks={"J": J}, sweep=None)
+
+    monkeypatch.setattr(curve_mod, "_on_branch", on_branch)
+    monkeypatch.setattr(curve_mod, "top_eigenpair", lambda *a, **kw: (0.5, None, 1))
+    watch = curve_mod._BranchWatch(game, NewtonOptions(), 1.0)
+    path = [(k0, 1.0)]
+    for i in range(1, 40):
+        path.append((k0 * (1.0 + 0.01 * i), 1.0 - 0.01 * i))
+        if not watch(i, *path[-1]):
+            break
+    assert asked == [1, 4, 16] and watch.bad == 16 and watch.good == 4
+    assert tuple(curve_mod.WATCH[:3]) == (1, 4, 16)
+    _, d0, f0 = game.zero_point(k0)
+    r = ConstrainedSaddle("not converged", "stopped", 1.0, path[-1][0], np.asarray(d0),
+                          np.asarray(f0), path[-1][1], 0.9, (), {}, {"stationarity": math.nan},
+                          "barrier", 20, 1.0, tuple(path))
+    asked.clear()
+    back = curve_mod._last_on_branch(game, NewtonOptions(), r, watch.good, watch.above)
+    assert np.array_equal(back.k, path[5][0]) and "iterate 5 of 16" in back.reason
+    assert 0 not in asked and set(asked) <= set(range(5, 16)) and len(asked) <= 4
+
+
 def test_the_report_says_why_a_curve_point_is_not_converged():
     """A point that is not a KKT point carries its solve's reason into result.json and report.md."""
     from minmaxpid.report.curve_md import curve_section as _curve

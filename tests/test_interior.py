@@ -95,3 +95,26 @@ def test_damped_bfgs_keeps_the_secant_where_it_can_and_positive_semidefiniteness
     B3 = _damped_bfgs(np.zeros((4, 4)), s, y0)
     assert np.allclose(B3 @ s, y0, rtol=1e-12, atol=1e-12)
     assert not _damped_bfgs(np.zeros((4, 4)), np.zeros(4), y0).any()   # no step: no update
+
+
+def test_barrier_newton_stops_where_the_watch_says_and_the_same_path_up_to_there():
+    """The watch sees every accepted iterate (1, 2, …) with its θ and f; returning False at
+    iterate 3 ends the solve there (watched, three iterations, the path up to iterate 3), on
+    the same path as the solve without a watch."""
+    value, derivatives = _problem()
+    lo, hi = np.full(2, -3.0), np.full(2, 3.0)
+    rhos = (1e-1, 1e-3, 1e-5, 1e-7)
+    free = barrier_newton(value, derivatives, np.array([0.0, 0.0]), lo, hi, rhos=rhos)
+    seen = []
+
+    def watch(i, theta, f):
+        seen.append((i, theta.copy(), f))
+        return i < 3
+
+    r = barrier_newton(value, derivatives, np.array([0.0, 0.0]), lo, hi, rhos=rhos, watch=watch)
+    assert free.iterations > 3 and not free.watched
+    assert r.watched and r.iterations == 3 and len(r.path) == 4 and "watch" in r.reason
+    assert [i for i, _, _ in seen] == [1, 2, 3]
+    for (i, theta, f), (t_free, f_free) in zip(seen, free.path[1:]):
+        assert np.array_equal(theta, t_free) and f == f_free
+    assert np.array_equal(r.theta, free.path[3][0])

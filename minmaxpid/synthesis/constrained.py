@@ -212,8 +212,8 @@ def _report(game: Game, mu: float, got, k, bounds, pole_cons, wall_at: float, na
 
 
 def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-3,
-                       options: NewtonOptions = NewtonOptions(), max_iterations: int = MAX_ITERATIONS
-                       ) -> ConstrainedSaddle:
+                       options: NewtonOptions = NewtonOptions(), max_iterations: int = MAX_ITERATIONS,
+                       watch=None) -> ConstrainedSaddle:
     """The constrained saddle point at μ (see the module docstring).
 
     Args:
@@ -223,6 +223,8 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
         margin: η, the relative margin kept from the wall (0 < η < 0.1).
         options: the Newton solves' options (tolerance, gain bounds relative to the initial gains).
         max_iterations: the wall solve's Newton iterations (:func:`.interior.barrier_newton`).
+        watch: (i, k_i, J_i) ↦ whether the wall solve goes on after its accepted iterate i; False
+            ends it there, "not converged", without the KKT check (the curve's branch test).
     Returns:
         :class:`ConstrainedSaddle`.
     """
@@ -362,9 +364,10 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
         return r[1], H, np.stack(rows)
 
     theta0 = np.clip(np.log(k_init), lo, hi)
+    watched = None if watch is None else (lambda i, t, f: watch(i, np.exp(t), f * V_ref))
     try:
         ip = barrier_newton(value, derivatives, theta0, lo, hi, max_iterations=max_iterations,
-                            max_step=STEP)
+                            max_step=STEP, watch=watched)
     except ValueError as exc:  # the start on or beyond a constraint (a pole goal, stability)
         lam, kkt, ok = _report(game, mu, first, k_init, (lo, hi), pole_cons, wall_at, names)
         return done("converged" if ok else "not converged",
@@ -372,7 +375,14 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
                      f"active: {', '.join(lam) or 'none'}") if ok else
                     f"the wall solve could not start ({exc}); the start's point", k_init,
                     first[0], first[1], tuple(lam), lam, kkt)
+    path = tuple((np.exp(t), f * V_ref) for t, f in ip.path)
     k_best, got = np.exp(ip.theta), evaluate(ip.theta)[2]
+    if ip.watched:
+        return dataclasses.replace(done(
+            "not converged", f"the wall solve was stopped at its iterate {ip.iterations} by the "
+            f"caller's test", k_best, got[0], got[1],
+            kkt={"stationarity": math.nan, "barrier": ip.reason,
+                 "barrier_iterations": ip.iterations}), path=path)
     lam, kkt, ok = _report(game, mu, got, k_best, (lo, hi), pole_cons, wall_at, names)
     kkt.update(barrier=f"{ip.reason}; {ip.iterations} iterations, {ip.evaluations} trials, "
                        f"{ip.refused} refused", barrier_iterations=ip.iterations)
@@ -380,7 +390,6 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
            f"{', '.join(lam) or 'none'}") if ok else (
         f"the KKT check failed (stationarity {kkt['stationarity']:.2g}·|V|, complementarity "
         f"{kkt['complementarity']:.2g}, wall {kkt['wall']:.2g}); barrier: {ip.reason}")
-    path = tuple((np.exp(t), f * V_ref) for t, f in ip.path)
     return dataclasses.replace(done("converged" if ok else "not converged", why, k_best, got[0],
                                     got[1], tuple(lam), lam, kkt), path=path)
 

@@ -40,6 +40,12 @@ FACTORS = (1.01, 1.1, 1.3, 1.7, 2.5, 4.0, 7.0, 12.0, 20.0, 35.0, 60.0, 100.0, 20
            800.0, 1600.0, 3200.0)
 WITHIN = 0.01  # the curve's end: J* ≤ (1 + WITHIN)·J_free
 BRANCH_RTOL = 1e-5  # two maxima at one μ and one k with J this close are the same one
+WATCH = (1, 4, 16)  # the wall solve's iterates tested against the branch as it runs: a test (a
+                    # maximum from above) costs about two iterations, and an iterate that left
+                    # the branch is not expected to come back, so the solve stops at the first
+                    # tested one off it. At 1.01 μ* on the paper's robot (N = 2000) iterate 1
+                    # already had: untested, the solve ran its 40 iterations and the fall-back's
+                    # bisection went back to the start (264 s against 119 s with the test)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,20 +112,45 @@ def _on_branch(game: Game, options: NewtonOptions, k, mu: float, J: float):
         else None
 
 
-def _last_on_branch(game: Game, options: NewtonOptions, r: ConstrainedSaddle):
+class _BranchWatch:
+    """The branch test at the wall solve's iterates :data:`WATCH`, as it runs: False (stop) at
+    the first one whose maximum is off the branch. Keeps the last iterate found on it."""
+
+    def __init__(self, game: Game, options: NewtonOptions, mu: float):
+        self.game, self.options, self.mu = game, options, mu
+        self.good, self.above = 0, None  # the start, untested
+        self.bad = None                  # the iterate it stopped at
+
+    def __call__(self, i: int, k, J: float) -> bool:
+        if i not in WATCH:
+            return True
+        got = _on_branch(self.game, self.options, k, self.mu, J)
+        if got is None:
+            self.bad = i
+            return False
+        self.good, self.above = i, got
+        return True
+
+
+def _last_on_branch(game: Game, options: NewtonOptions, r: ConstrainedSaddle, good: int = 0,
+                    above=None):
     """The wall solve's last accepted iterate whose maximum is on the branch, as a
-    ConstrainedSaddle ("not converged"), or None. Bisection on the path: the start is on the
-    branch, and an iterate that left it is not expected to come back."""
+    ConstrainedSaddle ("not converged"), or None. Bisection on the path between iterate
+    ``good`` (on the branch, with its maximum from above ``above``; the start, tested here,
+    by default) and the last (off it): an iterate that left the branch is not expected to
+    come back."""
     path = r.path
 
     def test(i):
         k, J = path[i]
         return _on_branch(game, options, k, r.mu, J)
 
-    above = test(0) if len(path) >= 2 else None
+    if above is None:
+        good = 0
+        above = test(0) if len(path) >= 2 else None
     if above is None:
         return None
-    good, bad = 0, len(path) - 1
+    bad = len(path) - 1
     while bad - good > 1:
         mid = (good + bad) // 2
         got = test(mid)
@@ -143,16 +174,23 @@ def curve_point(game: Game, mu: float, start, options: NewtonOptions) -> CurvePo
 
     Where the solve's maximum is off the branch, the point is its last iterate on it
     (:func:`_last_on_branch`), "not converged"; where even that fails, the solve's own point,
-    reported off the branch."""
-    r = constrained_saddle(game, mu, start, options=options)
+    reported off the branch. The wall solve is tested against the branch as it runs
+    (:data:`WATCH`) and stops at the first iterate off it."""
+    watch = _BranchWatch(game, options, mu)
+    r = constrained_saddle(game, mu, start, options=options, watch=watch)
     on_branch = None
     if r.status != "failed":
         # Measured on the paper's robot (N = 2000): the 1.01 μ* point's gains have μ_c = 2.16
         # from w = 0, their maximum at 1.07 is on another branch that the wall solve's warm
         # starts carried along.
-        on_branch = _on_branch(game, options, r.k, mu, r.J) is not None
+        if watch.bad is not None:
+            on_branch = False
+        elif r.path and watch.above is not None and watch.good == len(r.path) - 1:
+            on_branch = True  # its last iterate, tested as it ran
+        else:
+            on_branch = _on_branch(game, options, r.k, mu, r.J) is not None
         if not on_branch:
-            back = _last_on_branch(game, options, r)
+            back = _last_on_branch(game, options, r, watch.good, watch.above)
             if back is not None:
                 r, on_branch = back, True
     p = game.problem

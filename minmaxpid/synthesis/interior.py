@@ -1,6 +1,6 @@
 """A log-barrier Newton method for the wall solve: min f(θ) subject to c(θ) > 0 and box bounds.
 
-    barrier_newton(value, derivatives, theta0, lo, hi, *, rhos=RHOS) -> Interior
+    barrier_newton(value, derivatives, theta0, lo, hi, *, rhos=RHOS, watch=None) -> Interior
 
 Why not SLSQP. The constrained saddle point (:mod:`.constrained`) minimises V(k) = max_w J on
 the gains where the maximiser's problem is concave; V does not exist beyond that wall, and the
@@ -64,6 +64,7 @@ class Interior:
     rho: the last weight.  iterations: Newton iterations.  evaluations: value calls.  refused: value calls that returned None.
     history: one (ρ, f, ‖∇Φ_ρ‖∞, α) per iteration.  reason: why it stopped.
     path: (θ, f) of the start and of every accepted iterate, in order.
+    watched: whether ``watch`` stopped the solve (at the path's last iterate).
     """
 
     theta: np.ndarray
@@ -77,6 +78,7 @@ class Interior:
     history: tuple
     reason: str
     path: tuple = ()
+    watched: bool = False
 
 
 def _positive(H: np.ndarray) -> np.ndarray:
@@ -116,7 +118,8 @@ def _dual_step(x, dx) -> float:
 
 def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
                    rhos=RHOS, max_iterations: int = MAX_ITERATIONS,
-                   max_step: float = math.inf) -> Interior:
+                   max_step: float = math.inf,
+                   watch: Callable[[int, np.ndarray, float], bool] | None = None) -> Interior:
     """Minimise f subject to c(θ) > 0 and lo ≤ θ ≤ hi by a sequence of barrier problems
     (primal–dual: the multipliers λ of c and z of the bounds are iterated with θ).
 
@@ -127,6 +130,9 @@ def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
         lo, hi [n]: the box.  rhos: decreasing barrier weights.  max_iterations: in all.
         max_step: the longest step in any coordinate (‖αd‖∞ ≤ max_step; a trust region for
             problems whose value is only followed locally, like a maximum warm-started).
+        watch: (i, θ_i, f_i) ↦ whether to go on, called after every accepted iterate i (1, 2, …);
+            False stops the solve there (a property the value cannot see, checked by the
+            caller at the iterates it chooses: :mod:`.curve`'s branch).
     Returns:
         :class:`Interior`.
     """
@@ -216,6 +222,10 @@ def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
         B = _damped_bfgs(B, s, y)
         history.append((rho, f, float(np.max(np.abs(barrier_gradient(rho)))), alpha))
         path.append((theta, f))
+        if watch is not None and not watch(iterations, theta, f):
+            reason = f"stopped by the caller's watch at iteration {iterations}"
+            return Interior(theta, f, c, lam, float(rho), iterations, counts[0], counts[1],
+                            tuple(history), reason, tuple(path), True)
     return Interior(theta, f, c, lam, float(rho), iterations, counts[0], counts[1],
                     tuple(history), reason, tuple(path))
 
