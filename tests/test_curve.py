@@ -258,20 +258,11 @@ def test_bad_point_flags_are_refused(tmp_path, argv, match):
     assert load_problem(config).solver.mu is None  # the flags change nothing in the file
 
 
-def test_an_off_branch_point_falls_back_to_the_last_iterate_on_the_branch(monkeypatch):
-    """The wall solve's path leaves the branch after iterate 5 (a stand-in for the from-above
-    check): the point becomes iterate 5, "not converged", with the from-above maximum's J and
-    the reason naming it; bisection asks about log₂ of the path's length iterates, not all."""
-    import dataclasses as dc
+def _branch_ends_after_iterate_5(monkeypatch, curve_mod, game, k0) -> list:
+    """A stand-in for the from-above test on paths k_i = k0(1 + 0.01 i): on the branch up to
+    iterate 5. Returns the list the tested iterates are appended to."""
     from types import SimpleNamespace
 
-    import minmaxpid.synthesis.curve as curve_mod
-    from minmaxpid.synthesis.constrained import ConstrainedSaddle
-    from minmaxpid.synthesis.saddle import NewtonOptions
-
-    game = joint_game("robust")
-    k0 = np.asarray(game.problem.k0)
-    path = tuple((k0 * (1.0 + 0.01 * i), 1.0 - 0.01 * i) for i in range(13))
     asked = []
 
     def on_branch(game_, options, k, mu, J):
@@ -284,6 +275,23 @@ def test_an_off_branch_point_falls_back_to_the_last_iterate_on_the_branch(monkey
 
     monkeypatch.setattr(curve_mod, "_on_branch", on_branch)
     monkeypatch.setattr(curve_mod, "top_eigenpair", lambda *a, **kw: (0.5, None, 1))
+    return asked
+
+
+def test_an_off_branch_point_falls_back_to_the_last_iterate_on_the_branch(monkeypatch):
+    """The wall solve's path leaves the branch after iterate 5 (a stand-in for the from-above
+    check): the point becomes iterate 5, "not converged", with the from-above maximum's J and
+    the reason naming it; bisection asks about log₂ of the path's length iterates, not all."""
+    import dataclasses as dc
+
+    import minmaxpid.synthesis.curve as curve_mod
+    from minmaxpid.synthesis.constrained import ConstrainedSaddle
+    from minmaxpid.synthesis.saddle import NewtonOptions
+
+    game = joint_game("robust")
+    k0 = np.asarray(game.problem.k0)
+    path = tuple((k0 * (1.0 + 0.01 * i), 1.0 - 0.01 * i) for i in range(13))
+    asked = _branch_ends_after_iterate_5(monkeypatch, curve_mod, game, k0)
     _, d0, f0 = game.zero_point(k0)
     r = ConstrainedSaddle("converged", "a KKT point", 1.0, path[-1][0], np.asarray(d0),
                           np.asarray(f0), path[-1][1], 0.9, ("concavity wall",),
@@ -304,26 +312,13 @@ def test_the_branch_watch_stops_at_the_first_tested_iterate_off_it_and_bisects_f
     """The watch tests only the iterates of WATCH and stops at the first off the branch (here
     the branch ends after iterate 5: the watch passes 1 and 4 and stops at 16); the fall-back
     then bisects between the last one it passed and the stop, never the start again."""
-    from types import SimpleNamespace
-
     import minmaxpid.synthesis.curve as curve_mod
     from minmaxpid.synthesis.constrained import ConstrainedSaddle
     from minmaxpid.synthesis.saddle import NewtonOptions
 
     game = joint_game("robust")
     k0 = np.asarray(game.problem.k0)
-    asked = []
-
-    def on_branch(game_, options, k, mu, J):
-        i = int(round((k[0] / k0[0] - 1.0) / 0.01))
-        asked.append(i)
-        if i > 5:
-            return None
-        _, d0, f0 = game.zero_point(k)
-        return SimpleNamespace(delta=d0, phi=f0, checks={"J": J}, sweep=None)
-
-    monkeypatch.setattr(curve_mod, "_on_branch", on_branch)
-    monkeypatch.setattr(curve_mod, "top_eigenpair", lambda *a, **kw: (0.5, None, 1))
+    asked = _branch_ends_after_iterate_5(monkeypatch, curve_mod, game, k0)
     watch = curve_mod._BranchWatch(game, NewtonOptions(), 1.0)
     path = [(k0, 1.0)]
     for i in range(1, 40):
