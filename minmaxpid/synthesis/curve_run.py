@@ -12,7 +12,8 @@ process, so that it always starts from the μ* reported.
 
 Measured on examples/paper.toml (N = 2000, the 2-core machine): the synthesis took 1218 s with
 two workers against 1611 s with one, with the same results bit for bit (docs/decisions.md,
-"The curve beside the bisection").
+"The curve beside the bisection"); 877 s since the curve's wall solves stop where they leave
+the branch (:data:`.curve.WATCH`).
 """
 
 from __future__ import annotations
