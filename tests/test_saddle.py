@@ -126,3 +126,29 @@ def test_bad_options_are_refused():
         NewtonOptions(tol=0.0)
     with pytest.raises(ValueError, match="max_iterations"):
         NewtonOptions(max_iterations=0)
+
+
+def test_a_solve_crawling_along_the_concavity_wall_stops_when_blocked():
+    """Just above the initial gains' μ_c (1.001 μ_c on the linear joint) the line search's longer
+    trials lose concavity and the steps shrink to α ≈ 10⁻³ (iteration 2) and 5·10⁻⁴
+    (iteration 4), with 0.03 between. ``blocked=1`` stops at the first such step, at the point
+    the solve without it reaches there, with the reason; ``blocked=2`` needs two in a row and so
+    runs as the solve without it."""
+    from minmaxpid.synthesis.certified import certified_threshold
+    from minmaxpid.synthesis.saddle import BLOCKED_ALPHA
+
+    game = joint_game("robust")
+    k = np.asarray(game.problem.k0)
+    ct = certified_threshold(game, k, rtol=1e-5)
+    start, mu = (k, ct.delta, ct.phi), 1.001 * ct.mu_c
+    free = solve_saddle(game, mu, start)
+    crawl = [h.iteration for h in free.history
+             if h.alpha is not None and 0 < h.alpha <= BLOCKED_ALPHA and "not concave" in h.note]
+    assert crawl and all(b - a > 1 for a, b in zip(crawl, crawl[1:]))  # none two in a row
+    one = solve_saddle(game, mu, start, blocked=1)
+    assert one.status == "line search failed" and "blocked by the concavity wall" in one.reason
+    stop = crawl[0] + 1
+    assert len(one.history) == stop + 1 and one.J == free.history[stop].J
+    assert [h.J for h in one.history[:stop]] == [h.J for h in free.history[:stop]]
+    two = solve_saddle(game, mu, start, blocked=2)
+    assert two.status == free.status and two.J == free.J and np.array_equal(two.k, free.k)

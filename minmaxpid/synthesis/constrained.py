@@ -283,7 +283,10 @@ def constrained_saddle(game: Game, mu: float, start=None, *, margin: float = 1e-
     pole_cons.append(("stability", lambda t: stability_margin(p, np.exp(t)) - STABLE))
 
     # The interior candidate: the unconstrained Newton saddle point from the start.
-    newton = solve_saddle(game, mu, (k_init, d_init, f_init), options)
+    # Stopped once it crawls along the wall (two blocked steps in a row): the barrier below
+    # takes the wall as a constraint (at 1.01 μ* on the paper's robot five of its eight
+    # iterations had steps of α ≤ 0.005).
+    newton = solve_saddle(game, mu, (k_init, d_init, f_init), options, blocked=2)
     if newton.status == "converged":
         ev.warm = (jnp.asarray(newton.delta), jnp.asarray(newton.phi))
         got = ev(newton.k)

@@ -38,6 +38,8 @@ from .trust_region import LM_FLOOR, alpha_to_bounds, bounded, bounded_step, next
 
 ROUNDOFF = 1e-13            # relative size of a Newton decrement float64 cannot resolve
 STALL = 6                   # iterations without progress in ‖∇J‖∞ or in J* count as a stall
+BLOCKED_ALPHA = 1.0 / 64.0  # an accepted step this short of the first trial, after trials lost
+                            # concavity, is a step against the concavity wall (``blocked``)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -268,7 +270,7 @@ class _Game:
 
 
 def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = NewtonOptions(),
-                 progress: Callable[[dict], None] | None = None) -> Saddle:
+                 progress: Callable[[dict], None] | None = None, blocked: int = 0) -> Saddle:
     """Newton iterations for the saddle point (k*, δ*, φ*) of J(·; μ).
 
     The maximiser's problem is solved (to tol/10) at every gain iterate by Newton ascent; the
@@ -281,6 +283,10 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
         game: the game.  mu: L2-gain weight (> 0).
         start: (k [n_k], δ [n_x], φ [N, n_phi]) or None for (initial gains, 0, 0).
         options: :class:`NewtonOptions`.  progress: called with a dict after every iteration.
+        blocked: when > 0, stop ("line search failed") after this many iterations in a row
+            whose accepted step was at most 1/64 of the first trial after trials that lost
+            concavity: the iterates are crawling along the concavity wall, where a caller with
+            the wall as a constraint (:mod:`.constrained`) does better (0: never).
     Returns:
         :class:`Saddle` — its status says whether it converged, and if not, why.
     """
@@ -313,6 +319,7 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
     k = jnp.clip(k, lo, hi)
     pt = G.inner(k, delta, phi, inner_tol)
     radius = 0.5
+    walled = 0  # iterations in a row blocked by the concavity wall
     for it in range(options.max_iterations + 1):
         c, free = bounded(pt.checks, pt.k, pt.stage0.g_k, pt.stage0.H_k, lo, hi)
         pt = pt._replace(checks=c)
@@ -337,6 +344,11 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
             return result("line search failed", f"stalled: in {STALL} iterations neither "
                           f"‖∇J‖∞ (now {c['grad_inf']:.3g}) fell by 10 % nor max J by 10⁻⁶ "
                           "(steps blocked by the stability region or a flat direction)", pt)
+        if blocked and walled >= blocked:
+            history.append(Iteration(**record, note="blocked by the concavity wall"))
+            return result("line search failed", f"iteration {it}: blocked by the concavity wall "
+                          f"({walled} steps in a row of at most 1/64 of the first trial, whose "
+                          "longer trials lost concavity)", pt)
         if it == options.max_iterations:
             history.append(Iteration(**record))
             return result("max iterations", f"{it} iterations without ‖∇J‖∞ ≤ {options.tol:g} "
@@ -374,6 +386,8 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
             progress({"event": "newton", "mu": float(mu), "iteration": it, "J": c["J"],
                       "grad_inf": c["grad_inf"], "alpha": ls.alpha, "direction": kind})
         pt = tried[ls.alpha]
+        walled = walled + 1 if ls.alpha <= BLOCKED_ALPHA * alpha_max \
+            and "not concave" in ls.reason else 0
         step = float(np.max(np.abs(np.asarray(d_k) / np.asarray(base.k)))) * ls.alpha
         if ls.alpha == alpha_max and alpha_max < 1.0:  # a gain reached its bound: land on it
             pt = pt._replace(k=jnp.clip(pt.k, lo, hi))
