@@ -12,8 +12,8 @@ process, so that it always starts from the μ* reported.
 
 Measured on examples/paper.toml (N = 2000, the 2-core machine): the synthesis took 1218 s with
 two workers against 1611 s with one, with the same results bit for bit (docs/decisions.md,
-"The curve beside the bisection"); 877 s since the curve's wall solves stop where they leave
-the branch (:data:`.curve.WATCH`).
+"The curve beside the bisection"); 867 s since the curve's wall solves stop where they leave
+the branch (:data:`.curve.WATCH`) and their interior attempt where it is blocked by the wall.
 """
 
 from __future__ import annotations
