@@ -17,6 +17,7 @@ gradients (tens of seconds): its ratio understates the gain.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -24,8 +25,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-
-import dataclasses  # noqa: E402
 
 from minmaxpid import Horizon, enable_compilation_cache, load_problem  # noqa: E402
 from minmaxpid.synthesis import SynthesisOptions, curve as curve_mod, curve_run, synthesize  # noqa: E402

@@ -358,6 +358,7 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
         d_k = jnp.asarray(d_k)
         d_delta, d_phi = riccati.direction(G.n_x, game.with_delta, pt.sweep, pt.stage0, d_k)
         tried: dict[float, _Point] = {}
+        lost = []  # trials of this line search whose maximiser lost concavity
         base = pt
 
         def merit(alpha):
@@ -365,6 +366,8 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
             G.admissible(trial_k)
             q = G.inner(trial_k, base.delta + alpha * d_delta, base.phi + alpha * d_phi, inner_tol)
             if q.failure is not None:
+                if q.failure_status == LOST:
+                    lost.append(alpha)
                 raise StepRejected(q.failure)
             tried[alpha] = q
             return q.checks["J"], float(q.stage0.g_k @ d_k)
@@ -386,8 +389,7 @@ def solve_saddle(game: Game, mu: float, start=None, options: NewtonOptions = New
             progress({"event": "newton", "mu": float(mu), "iteration": it, "J": c["J"],
                       "grad_inf": c["grad_inf"], "alpha": ls.alpha, "direction": kind})
         pt = tried[ls.alpha]
-        walled = walled + 1 if ls.alpha <= BLOCKED_ALPHA * alpha_max \
-            and "not concave" in ls.reason else 0
+        walled = walled + 1 if ls.alpha <= BLOCKED_ALPHA * alpha_max and lost else 0
         step = float(np.max(np.abs(np.asarray(d_k) / np.asarray(base.k)))) * ls.alpha
         if ls.alpha == alpha_max and alpha_max < 1.0:  # a gain reached its bound: land on it
             pt = pt._replace(k=jnp.clip(pt.k, lo, hi))
