@@ -120,7 +120,7 @@ def test_the_curve_beside_equals_the_curve_here(start):
     events = []
     run = CurveRun(game, free, options, locked(events.append), info)
     assert run.start(smallest, share=1)
-    assert info["curve_process"] == "a process of its own, beside the bisection's"
+    assert info["curve_process"].startswith("a process of its own beside the bisection")
     there = run.collect(smallest)
     here_info = {"fault_free": {"J": free.J}}
     here = CurveRun(game, free, SynthesisOptions(newton=OPTIONS, curve_points=2, workers=1),
@@ -187,8 +187,8 @@ def test_synthesize_with_two_workers_matches_one_worker():
         runs[w] = (synthesize(game.problem, "robust", options, events.append, game=game), events)
     (one, ev1), (two, ev2) = runs[1], runs[2]
     assert one.status == two.status == "converged", (one.reason, two.reason)
-    assert two.initial["curve_process"] in ("a process of its own, beside the bisection's",
-                                            "this process: the bisection's saddle point moved μ*")
+    assert two.initial["curve_process"].startswith(("a process of its own beside the bisection",
+                                                    "this process: the bisection's saddle"))
     assert [(t.mu, t.feasible, t.kind) for t in two.trials] == \
         [(t.mu, t.feasible, t.kind) for t in one.trials]
     assert two.mu == one.mu and two.saddle.J == one.saddle.J

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import types
 
 import numpy as np
 import pytest
@@ -26,7 +27,9 @@ import minmaxpid.synthesis as synthesis_module
 from minmaxpid.config import ConfigError, load_problem, problem_from_dict
 from minmaxpid.report.synthesis import responses, synthesis_record, write_tune
 from minmaxpid.synthesis import SynthesisOptions
-from minmaxpid.synthesis.curve import WITHIN, robustness_curve
+from minmaxpid.synthesis.curve import (FACTORS, SPLIT, WITHIN, curve_part, joined,
+                                       robustness_curve)
+from minmaxpid.synthesis.curve_run import upper_start
 from minmaxpid.synthesis.selection import select_mu
 
 pytestmark = LINEAR_JOINT
@@ -199,6 +202,50 @@ def test_the_curve_is_written(run):
         if "lower bound" in claim or "lower end" in claim:
             assert any(w in claim for w in ("not a lower bound", "no lower end", "not a proven",
                                             "local")), line
+
+
+def test_the_upper_chain_from_other_gains_reaches_the_same_points(synthesis):
+    """The synthesis starts the points from SPLIT·μ* on from the bisection's gains (w = 0), as
+    a second chain. The reference is the one chain of the fixture's curve (through the lower
+    points): a KKT point is a property of the problem, not of the start, so the second
+    chain's points must be the same ones, and the lower chain's must be the same bits. Its
+    two parts computed apart and joined (as two processes do) equal the whole."""
+    game, mu_star, J_free = synthesis.game, synthesis.smallest.mu, synthesis.curve.J_free
+    th = synthesis.smallest.threshold
+    start = (th.k, th.delta, th.phi)
+    # Another start: the fault-free optimum's gains, with no fault (not the chain's point).
+    upper_start = game.zero_point(np.asarray(synthesis.initial["fault_free"]["gains"]))
+    kwargs = dict(J_free=J_free, points=6,
+                  options=SynthesisOptions.from_problem(game.problem).newton)
+    c = robustness_curve(game, start, mu_star, **kwargs)  # one chain
+    split = robustness_curve(game, start, c.mu_star, upper_start=upper_start, **kwargs)
+    assert [p.mu for p in split.points] == [p.mu for p in c.points]
+    n = sum(p.mu < SPLIT * c.mu_star for p in c.points)
+    assert 0 < n < len(c.points)
+    for a, b in zip(split.points[:n], c.points[:n]):
+        assert a.J == b.J and np.array_equal(a.k, b.k)
+    for a, b in zip(split.points[n:], c.points[n:]):
+        assert a.status == "converged" and a.stationarity <= 1e-3, a.saddle.reason
+        assert a.J == pytest.approx(b.J, rel=1e-6)
+        np.testing.assert_allclose(a.k, b.k, rtol=1e-3)
+    lower = curve_part(game, start, c.mu_star, **kwargs)
+    upper = curve_part(game, start, c.mu_star, upper_start=upper_start, **kwargs)
+    whole = joined(c.mu_star, c.J_free, len(FACTORS), lower, upper)
+    assert [(p.mu, p.J) for p in whole.points] == [(p.mu, p.J) for p in split.points]
+    assert whole.reason == split.reason
+    # Without an upper start, the upper part continues the lower chain: the one chain.
+    go_on = curve_part(game, start, c.mu_star, lower=lower, **kwargs)
+    assert [(p.mu, p.J) for p in lower.points + go_on.points] == [(p.mu, p.J) for p in c.points]
+
+
+def test_the_upper_chain_starts_from_the_bisection_only_below_the_split():
+    game = joint_game("robust")
+    best = types.SimpleNamespace(mu=2.0, k=np.asarray(game.problem.k0))
+    got = upper_start(game, best, 1.0)
+    np.testing.assert_array_equal(got[0], game.problem.k0)
+    assert not np.any(got[1]) and not np.any(got[2])
+    assert upper_start(game, None, 1.0) is None
+    assert upper_start(game, types.SimpleNamespace(mu=SPLIT, k=best.k), 1.0) is None
 
 
 def test_bad_input_is_refused():

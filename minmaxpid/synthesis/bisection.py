@@ -39,7 +39,7 @@ from .._jax import jnp
 from . import riccati
 from .background import locked, run_beside
 from .certified import certified_threshold
-from .curve_run import CurveRun
+from .curve_run import CurveRun, upper_part
 from .game import Game
 from .grid import COARSE_ITERATIONS, coarse_steps, on_grid, refine_smallest_mu
 from .initialise import descend_threshold
@@ -243,9 +243,13 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
     try:
         # With two workers, the curve and the bisection each run in a process of their own,
         # pinned to half of the cores (.background), and this one waits.
+        # The bisection's process then computes the curve's upper chain, which starts from
+        # its saddle point; here it is computed after the lower one (.curve_run).
+        upper = None
         if curve.start(smallest, share=1):
-            bis = run_beside(bisect_mu, dict(game=game, options=options, k_start=k_start,
-                                             mu_start=mu_start), progress, share=0)
+            bis, upper = run_beside(_bisect_then_upper, dict(
+                game=game, options=options, k_start=k_start, mu_start=mu_start,
+                upper=curve.upper()), progress, share=0)
         else:
             bis = bisect_mu(game, options, k_start, mu_start, progress)
         if bis.best is not None and smallest is not None:  # before the curve (just above μ*)
@@ -253,9 +257,18 @@ def synthesize(problem, preset: str = "robust", options: SynthesisOptions | None
         return Synthesis(bis.status, bis.reason, game.preset, game, bis.mu,
                          None if bis.mu is None else math.sqrt(bis.mu), bis.lo, bis.best,
                          bis.trials, info, time.perf_counter() - t0, smallest, proof,
-                         curve.collect(smallest))
+                         curve.collect(smallest, bis.best, upper))
     finally:
         curve.cancel()  # nothing left when collected; else the bisection raised: stop it too
+
+
+def _bisect_then_upper(game: Game, options: SynthesisOptions, k_start, mu_start: float,
+                       upper: dict, progress: Callable[[dict], None] | None = None):
+    """:func:`bisect_mu`, then the curve's upper chain from its saddle point
+    (:func:`.curve_run.upper_part`, with ``upper`` its arguments): the work of the
+    bisection's process beside the curve's."""
+    bis = bisect_mu(game, options, k_start, mu_start, progress)
+    return bis, upper_part(upper, bis.best, progress)
 
 
 class Bisection(NamedTuple):

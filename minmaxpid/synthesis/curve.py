@@ -12,7 +12,9 @@ curve lists them, from (1 + ε)μ* up to where J* is within 1 % of the fault-fre
 The μ grid: factors 1.01, 1.1, 1.3, 1.7, 2.5, 4, 7, 12, … of μ* (ratios growing towards ×2),
 each point warm-started from the last one (from μ*'s gains and maximum again where that start
 "failed"); it stops at the first point within 1 % of J_free once ``points`` points are there, or
-after ``max_points``.
+after ``max_points``. The synthesis starts the points from 4 μ* on (:data:`SPLIT`) from the
+bisection's gains instead, as a second chain that another process computes beside the first
+(:func:`curve_part`, :func:`joined`).
 
 Which point the synthesis reports as *the* tuned gains is a rule of :func:`.bisection.synthesize`
 (docs/decisions.md, "The robustness–performance curve"): a μ the user names, else the point with
@@ -46,6 +48,11 @@ WATCH = (1, 4, 16)  # the wall solve's iterates tested against the branch as it 
                     # tested one off it. At 1.01 μ* on the paper's robot (N = 2000) iterate 1
                     # already had: untested, the solve ran its 40 iterations and the fall-back's
                     # bisection went back to the start (264 s against 119 s with the test)
+SPLIT = 4.0  # with an upper start (robustness_curve), the points from SPLIT·μ* on start from it:
+             # away from the wall they need no chain through the wall points, and a second
+             # process computes them beside those. On the paper's robot (N = 2000) the 4 μ*
+             # point took 63 s from the bisection's gains (w = 0), converged; 136 s from μ*'s
+             # point, not converged; 26 s from the 2.5 μ* point
 
 
 @dataclasses.dataclass(frozen=True)
@@ -208,21 +215,9 @@ def curve_point(game: Game, mu: float, start, options: NewtonOptions) -> CurvePo
                       on_branch)
 
 
-def robustness_curve(game: Game, start, mu_star: float, *, J_free: float, points: int = 8,
-                     max_points: int = len(FACTORS), options: NewtonOptions = NewtonOptions(),
-                     extra: tuple[float, ...] = (),
-                     progress: Callable[[dict], None] | None = None) -> Curve:
-    """Constrained saddle points at μ = f·μ* for the factors f of :data:`FACTORS`.
-
-    Args:
-        game: the game.  start: (k, δ, φ) concave at (1 + ε)μ* (μ*'s gains and maximum).
-        mu_star: μ* (finite, > 0).  J_free: the fault-free optimum J (> 0).
-        points: at least this many points (≥ 2).  max_points: at most this many.
-        options: the Newton solves' options.  extra: further μ values (> μ*) to include,
-            e.g. one the user names.  progress: called with a dict per point.
-    Returns:
-        :class:`Curve`.
-    """
+def _checked_grid(mu_star: float, J_free: float, points, max_points: int,
+                  extra: tuple[float, ...]) -> list[float]:
+    """The μ grid of :func:`robustness_curve` (rising), after its arguments are checked."""
     if not (math.isfinite(mu_star) and mu_star > 0):
         raise ValueError(f"mu_star must be a finite positive number, got {mu_star!r}")
     if not (math.isfinite(J_free) and J_free > 0):
@@ -232,10 +227,25 @@ def robustness_curve(game: Game, start, mu_star: float, *, J_free: float, points
     for mu in extra:
         if not (math.isfinite(mu) and mu > mu_star):
             raise ValueError(f"every extra μ must be finite and above μ* = {mu_star:.6g}, got {mu!r}")
-    grid = sorted({f * mu_star for f in FACTORS[:max_points]} | set(extra))
+    return sorted({f * mu_star for f in FACTORS[:max_points]} | set(extra))
+
+
+@dataclasses.dataclass(frozen=True)
+class CurvePart:
+    """The points of one chain of the curve (:func:`curve_part`); ``reason`` says why the
+    curve ended there (J* within 1 % of J_free), None where it goes on."""
+
+    points: tuple[CurvePoint, ...]
+    reason: str | None
+
+
+def _chain(game: Game, grid, first, start, *, J_free: float, points: int, before: int,
+           extra: tuple[float, ...], options: NewtonOptions, progress) -> CurvePart:
+    """The constrained saddle points at the μ of ``grid``, the first from ``first``, each
+    after it from the last one (from ``start``, μ*'s point, again where that failed);
+    ``before`` points precede them on the curve."""
     out: list[CurvePoint] = []
-    warm = start
-    reason = f"{max_points} points without J* within {WITHIN:.0%} of the fault-free optimum"
+    warm = first
     for mu in grid:
         pt = curve_point(game, mu, warm, options)
         if pt.status == "failed" and warm is not start:
@@ -251,11 +261,71 @@ def robustness_curve(game: Game, start, mu_star: float, *, J_free: float, points
         if pt.status in ("converged", "not converged"):
             warm = (pt.saddle.k, pt.saddle.delta, pt.saddle.phi)
         done = pt.status == "converged" and pt.J <= (1.0 + WITHIN) * J_free
-        if done and len(out) >= points and max(extra, default=0.0) <= mu:
-            reason = (f"J* = {pt.J:.6g} at μ = {mu:.6g} is within {WITHIN:.0%} of the fault-free "
-                      f"optimum {J_free:.6g}")
-            break
-    return Curve(tuple(out), float(J_free), float(mu_star), reason)
+        if done and before + len(out) >= points and max(extra, default=0.0) <= mu:
+            return CurvePart(tuple(out), f"J* = {pt.J:.6g} at μ = {mu:.6g} is within "
+                                         f"{WITHIN:.0%} of the fault-free optimum {J_free:.6g}")
+    return CurvePart(tuple(out), None)
 
 
-__all__ = ["Curve", "CurvePoint", "curve_point", "robustness_curve"]
+def curve_part(game: Game, start, mu_star: float, *, J_free: float, points: int = 8,
+               max_points: int = len(FACTORS), options: NewtonOptions = NewtonOptions(),
+               extra: tuple[float, ...] = (), upper_start=None, lower: CurvePart | None = None,
+               progress: Callable[[dict], None] | None = None) -> CurvePart:
+    """One of the two chains of :func:`robustness_curve`, so that two processes can compute
+    them side by side: the points below :data:`SPLIT`·μ* from ``start`` (neither
+    ``upper_start`` nor ``lower`` given), else those from SPLIT·μ* on, from ``upper_start``,
+    or without it from the last point of ``lower`` (the lower chain: then the two are one
+    chain). The other arguments are :func:`robustness_curve`'s."""
+    grid = _checked_grid(mu_star, J_free, points, max_points, extra)
+    below = [mu for mu in grid if mu < SPLIT * mu_star]
+    common = dict(J_free=J_free, points=points, extra=extra, options=options, progress=progress)
+    if upper_start is None and lower is None:
+        return _chain(game, below, start, start, before=0, **common)
+    first = upper_start
+    if first is None:  # where the lower chain's warm start ended
+        ended = [p for p in lower.points if p.status in ("converged", "not converged")]
+        first = start if not ended else (ended[-1].saddle.k, ended[-1].saddle.delta,
+                                         ended[-1].saddle.phi)
+    return _chain(game, grid[len(below):], first, start, before=len(below), **common)
+
+
+def joined(mu_star: float, J_free: float, max_points: int, lower: CurvePart,
+           upper: CurvePart | None) -> Curve:
+    """The curve of the two chains (``upper`` unused where the lower one ended the curve)."""
+    parts = (lower,) if lower.reason is not None or upper is None else (lower, upper)
+    reason = parts[-1].reason or (f"{max_points} points without J* within {WITHIN:.0%} of the "
+                                  f"fault-free optimum")
+    return Curve(tuple(p for part in parts for p in part.points), float(J_free), float(mu_star),
+                 reason)
+
+
+def robustness_curve(game: Game, start, mu_star: float, *, J_free: float, points: int = 8,
+                     max_points: int = len(FACTORS), options: NewtonOptions = NewtonOptions(),
+                     extra: tuple[float, ...] = (), upper_start=None,
+                     progress: Callable[[dict], None] | None = None) -> Curve:
+    """Constrained saddle points at μ = f·μ* for the factors f of :data:`FACTORS`.
+
+    Args:
+        game: the game.  start: (k, δ, φ) concave at (1 + ε)μ* (μ*'s gains and maximum).
+        mu_star: μ* (finite, > 0).  J_free: the fault-free optimum J (> 0).
+        points: at least this many points (≥ 2).  max_points: at most this many.
+        options: the Newton solves' options.  extra: further μ values (> μ*) to include,
+            e.g. one the user names.
+        upper_start: (k, δ, φ) concave at :data:`SPLIT`·μ*, from which the points from there
+            on start instead of from the point below (the synthesis passes the bisection's
+            gains with w = 0, so that a second process can compute those points beside the
+            first: :func:`curve_part`); None: one chain.
+        progress: called with a dict per point.
+    Returns:
+        :class:`Curve`.
+    """
+    kwargs = dict(J_free=J_free, points=points, max_points=max_points, options=options,
+                  extra=extra, progress=progress)
+    lower = curve_part(game, start, mu_star, **kwargs)
+    upper = None if lower.reason is not None else curve_part(
+        game, start, mu_star, upper_start=upper_start, lower=lower, **kwargs)
+    return joined(mu_star, J_free, max_points, lower, upper)
+
+
+__all__ = ["Curve", "CurvePart", "CurvePoint", "curve_part", "curve_point", "joined",
+           "robustness_curve"]

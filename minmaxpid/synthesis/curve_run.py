@@ -1,14 +1,20 @@
 """Where a synthesis computes its robustness–performance curve: beside the bisection or after it.
 
     run = CurveRun(game, free, options, progress, info)
-    run.start(smallest, share=1)    # in a pinned process of its own (.background) where it can
-    curve = run.collect(smallest)   # once μ* is final (None: no curve; info says why)
+    run.start(smallest, share=1)    # its lower chain in a pinned process of its own (.background)
+    upper_part(run.upper(), best)   # its upper chain, in the bisection's process after it
+    curve = run.collect(smallest, best, upper)  # once μ* is final (None: no curve; info says why)
     run.cancel()
 
-The curve (:func:`.curve.robustness_curve`) needs only μ*'s point and the fault-free optimum, so
-it can run while the bisection runs. The bisection's saddle point may still lower μ*
+The curve (:func:`.curve.robustness_curve`) is two chains of constrained saddle points. The
+lower one, from just above μ* to below :data:`.curve.SPLIT`·μ*, on and near the concavity wall,
+needs only μ*'s point and the fault-free optimum, so it runs while the bisection runs. The upper
+one starts from the bisection's saddle point (its gains, w = 0), so the bisection's process
+computes it after the bisection, while the lower chain is still running; without that start it
+continues the lower chain. The bisection's saddle point may still lower μ*
 (``bisection._from_the_saddle``); the curve is then computed again from the new μ*, in this
-process, so that it always starts from the μ* reported.
+process, so that it always starts from the μ* reported. One worker computes the same two chains
+one after the other, so the results do not depend on the number of workers.
 
 Measured on examples/paper.toml (N = 2000, the 2-core machine): the synthesis took 1218 s with
 two workers against 1611 s with one, with the same results bit for bit (docs/decisions.md,
@@ -22,7 +28,28 @@ import numpy as np
 
 from .._jax import jax
 from .background import Background, BackgroundError, usable_cores
-from .curve import Curve, robustness_curve
+from .curve import FACTORS, SPLIT, Curve, CurvePart, curve_part, joined
+
+
+def upper_start(game, best, mu_star: float):
+    """The start of the curve's upper chain: the bisection's gains ``best.k`` with w = 0, where
+    its μ_u lies below :data:`.curve.SPLIT`·μ* (so that they are concave there); else None."""
+    if best is None or not best.mu < SPLIT * mu_star:
+        return None
+    return tuple(np.asarray(a) for a in game.zero_point(np.asarray(best.k)))
+
+
+def upper_part(kwargs: dict, best, progress=None) -> CurvePart | str | None:
+    """The curve's chain from SPLIT·μ* on, from the bisection's saddle point ``best``
+    (:func:`upper_start`; kwargs: :meth:`CurveRun.upper`); None without that start; the error
+    in words where the chain raised."""
+    start = upper_start(kwargs["game"], best, kwargs["mu_star"])
+    if start is None:
+        return None
+    try:
+        return curve_part(**kwargs, upper_start=start, progress=progress)
+    except Exception as exc:  # noqa: BLE001 — reported as the curve's error, not the bisection's
+        return f"{type(exc).__name__}: {exc}"
 
 
 def workers(options) -> int:
@@ -64,23 +91,38 @@ class CurveRun:
                     mu_star=smallest.mu, J_free=self.free.J, points=self.options.curve_points,
                     options=self.options.newton, extra=named)
 
-    def now(self, smallest) -> Curve | None:
-        """The curve from μ*'s point, in this process; never fatal (like μ*)."""
+    def now(self, smallest, best=None, lower: CurvePart | None = None) -> Curve | None:
+        """The curve from μ*'s point, in this process (but for ``lower``, its lower chain
+        computed elsewhere); the chain from :data:`.curve.SPLIT`·μ* on starts from the
+        bisection's saddle point ``best`` (:func:`upper_part`). Never fatal (like μ*)."""
         if not self._wanted(smallest):
             return None
         self.info.setdefault("curve_process", "this process")
         try:
-            if self.progress is not None:
-                self.progress({"event": "curve start", "points": self.options.curve_points})
-            return robustness_curve(**self._kwargs(smallest), progress=self.progress)
+            kwargs = self._kwargs(smallest)
+            if lower is None:
+                if self.progress is not None:
+                    self.progress({"event": "curve start", "points": self.options.curve_points})
+                lower = curve_part(**kwargs, progress=self.progress)
+            return self._joined(kwargs, lower, best, None)
         except Exception as exc:  # noqa: BLE001 — the curve is reported beside the bisection
             self.info["curve"] = {"error": f"{type(exc).__name__}: {exc}"}
             return None
 
+    def _joined(self, kwargs: dict, lower: CurvePart, best, upper) -> Curve | None:
+        if lower.reason is None and upper is None:
+            upper = upper_part(kwargs, best, self.progress)
+            if upper is None:  # no start from the bisection: the lower chain goes on
+                upper = curve_part(**kwargs, lower=lower, progress=self.progress)
+        if isinstance(upper, str):
+            self.info["curve"] = {"error": upper}
+            return None
+        return joined(kwargs["mu_star"], kwargs["J_free"], len(FACTORS), lower, upper)
+
     def start(self, smallest, share: int | None = None) -> bool:
-        """Start the curve in a second process (pinned to ``share``, :class:`.Background`) when
-        :func:`workers` allows it and the game pickles; else :meth:`collect` computes it here.
-        Whether it started."""
+        """Start the curve's lower chain in a second process (pinned to ``share``,
+        :class:`.Background`) when :func:`workers` allows it and the game pickles; else
+        :meth:`collect` computes it here. Whether it started."""
         if not self._wanted(smallest):
             return False
         if workers(self.options) < 2:
@@ -90,33 +132,47 @@ class CurveRun:
             kwargs = self._kwargs(smallest)
         except Exception:  # noqa: BLE001 — now() reports it, in this process
             return False
-        job = Background.start(robustness_curve, kwargs, self.progress, share)
+        job = Background.start(curve_part, kwargs, self.progress, share)
         if isinstance(job, str):
             self.info["curve_process"] = f"this process: {job}"
             return False
         self._job, self._started = job, smallest
-        self.info["curve_process"] = "a process of its own, beside the bisection's"
+        self.info["curve_process"] = ("a process of its own beside the bisection's, which "
+                                      f"computes the points from {SPLIT:g} μ* on after it")
         if self.progress is not None:
             self.progress({"event": "curve start", "points": self.options.curve_points,
                            "background": True})
         return True
 
-    def collect(self, smallest) -> Curve | None:
-        """The curve from the final μ*: the second process's when it started from that μ*."""
+    def upper(self) -> dict | None:
+        """What the bisection's process needs to compute the upper chain after the bisection
+        (:func:`upper_part`), once :meth:`start` started the lower one; else None."""
+        return None if self._job is None else self._kwargs(self._started)
+
+    def collect(self, smallest, best=None, upper=None) -> Curve | None:
+        """The curve from the final μ*: the second process's lower chain when it started from
+        that μ*, and ``upper`` (:func:`upper_part` in the bisection's process: a CurvePart, an
+        error, or None where it did not run) with it; ``best``: the bisection's saddle point."""
         job, self._job = self._job, None
         if job is not None:
             if smallest is self._started:
                 try:
-                    return job.result()
+                    lower = job.result()
                 except BackgroundError as exc:
                     if not exc.setup:  # the curve itself raised there, as it would here
                         self.info["curve"] = {"error": str(exc)}
                         return None
                     self.info["curve_process"] = f"this process: the second one failed ({exc})"
+                else:
+                    try:
+                        return self._joined(self._kwargs(smallest), lower, best, upper)
+                    except Exception as exc:  # noqa: BLE001 — as in now()
+                        self.info["curve"] = {"error": f"{type(exc).__name__}: {exc}"}
+                        return None
             else:
                 job.cancel()
                 self.info["curve_process"] = "this process: the bisection's saddle point moved μ*"
-        return self.now(smallest)
+        return self.now(smallest, best)
 
     def cancel(self) -> None:
         """Stop a curve still running (the synthesis raised before collecting it)."""
