@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import pickle
 import types
 from pathlib import Path
 
@@ -174,9 +175,9 @@ def test_bad_workers_are_refused(bad):
 
 
 def test_synthesize_with_two_workers_matches_one_worker():
-    """The whole robust synthesis, the bisection and the curve each in a pinned child, against
-    the same synthesis in this process: the same trials, μ_u, tuned gains and curve, bit for
-    bit."""
+    """The whole robust synthesis with two workers (the μ* search beside the bisection, then
+    the curve's two chains, each in a pinned child) against the same synthesis in this
+    process: the same μ*, trials, μ_u, tuned gains and curve, bit for bit."""
     from minmaxpid.synthesis import synthesize
     game = joint_game()
     runs = {}
@@ -194,4 +195,10 @@ def test_synthesize_with_two_workers_matches_one_worker():
     assert two.mu == one.mu and two.saddle.J == one.saddle.J
     np.testing.assert_array_equal(two.gains, one.gains)
     assert [(p.mu, p.J) for p in two.curve.points] == [(p.mu, p.J) for p in one.curve.points]
+    # The μ* search ran in a child beside the bisection, and gave the same μ* and proof.
+    assert two.initial["workers"].startswith("two pinned processes"), two.initial["workers"]
+    assert one.initial["workers"] == "one process (one worker)"
+    assert two.smallest.mu == one.smallest.mu and math.isfinite(one.smallest.mu)
+    np.testing.assert_array_equal(two.smallest.k, one.smallest.k)
+    assert pickle.dumps(two.certificate) == pickle.dumps(one.certificate)
     assert {e["event"] for e in ev2} == {e["event"] for e in ev1}  # relayed from the children

@@ -28,7 +28,7 @@ from minmaxpid.config import ConfigError, load_problem, problem_from_dict
 from minmaxpid.report.synthesis import responses, synthesis_record, write_tune
 from minmaxpid.synthesis import SynthesisOptions
 from minmaxpid.synthesis.curve import (FACTORS, SPLIT, WITHIN, curve_part, joined,
-                                       robustness_curve)
+                                       robustness_curve, upper_grid)
 from minmaxpid.synthesis.curve_run import upper_start
 from minmaxpid.synthesis.selection import select_mu
 
@@ -238,14 +238,16 @@ def test_the_upper_chain_from_other_gains_reaches_the_same_points(synthesis):
     assert [(p.mu, p.J) for p in lower.points + go_on.points] == [(p.mu, p.J) for p in c.points]
 
 
-def test_the_upper_chain_starts_from_the_bisection_only_below_the_split():
+def test_the_upper_chain_starts_from_the_bisection_only_below_its_first_mu():
     game = joint_game("robust")
-    best = types.SimpleNamespace(mu=2.0, k=np.asarray(game.problem.k0))
-    got = upper_start(game, best, 1.0)
+    grid = upper_grid(1.0)
+    assert grid[0] >= SPLIT and all(f * 1.0 in grid for f in FACTORS if f >= SPLIT)
+    best = types.SimpleNamespace(mu=0.99 * grid[0], k=np.asarray(game.problem.k0))
+    got = upper_start(game, best, grid[0])
     np.testing.assert_array_equal(got[0], game.problem.k0)
     assert not np.any(got[1]) and not np.any(got[2])
-    assert upper_start(game, None, 1.0) is None
-    assert upper_start(game, types.SimpleNamespace(mu=SPLIT, k=best.k), 1.0) is None
+    assert upper_start(game, None, grid[0]) is None
+    assert upper_start(game, types.SimpleNamespace(mu=grid[0], k=best.k), grid[0]) is None
 
 
 def test_bad_input_is_refused():

@@ -1,7 +1,8 @@
 """Synthesis: the game, its exact O(N) Newton step, the saddle-point solver, the μ-bisection,
 and the paper's Proposition 1 conditions (eqs. 19–23), used for initialisation."""
 
-from .bisection import Synthesis, SynthesisOptions, Trial, synthesize
+from .pipeline import synthesize
+from .result import Synthesis, SynthesisOptions, Trial
 from .game import PRESETS, Game, bryson_R
 from .nominal import Nominal, tune_nominal
 from .proposition1 import Condition, Proposition1Report, check_proposition1

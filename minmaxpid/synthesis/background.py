@@ -8,7 +8,7 @@
 With two workers (:mod:`.curve_run`), the robustness–performance curve, which needs only μ* and
 the fault-free optimum, runs in one such process while the bisection runs in another, each on
 half of the usable cores (one each on a 2-core machine), and the synthesis's process waits
-(:func:`.bisection.synthesize`).
+(:func:`.pipeline.synthesize`).
 
 Why processes, and why pinned (measured on the 2-core machine, a jitted 4000-step scan of
 36 × 36 solves, the time per call): alone, 0.125 s; two threads of one process, no faster than

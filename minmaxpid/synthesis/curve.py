@@ -12,11 +12,11 @@ curve lists them, from (1 + ε)μ* up to where J* is within 1 % of the fault-fre
 The μ grid: factors 1.01, 1.1, 1.3, 1.7, 2.5, 4, 7, 12, … of μ* (ratios growing towards ×2),
 each point warm-started from the last one (from μ*'s gains and maximum again where that start
 "failed"); it stops at the first point within 1 % of J_free once ``points`` points are there, or
-after ``max_points``. The synthesis starts the points from 4 μ* on (:data:`SPLIT`) from the
+after ``max_points``. The synthesis starts the points from 1.5 μ* on (:data:`SPLIT`) from the
 bisection's gains instead, as a second chain that another process computes beside the first
 (:func:`curve_part`, :func:`joined`).
 
-Which point the synthesis reports as *the* tuned gains is a rule of :func:`.bisection.synthesize`
+Which point the synthesis reports as *the* tuned gains is a rule of :func:`.pipeline.synthesize`
 (docs/decisions.md, "The robustness–performance curve"): a μ the user names, else the point with
 the best guaranteed bound J* + μE for a fault energy budget E the user names, else the
 bisection's interior saddle point.
@@ -48,11 +48,13 @@ WATCH = (1, 4, 16)  # the wall solve's iterates tested against the branch as it 
                     # tested one off it. At 1.01 μ* on the paper's robot (N = 2000) iterate 1
                     # already had: untested, the solve ran its 40 iterations and the fall-back's
                     # bisection went back to the start (264 s against 119 s with the test)
-SPLIT = 4.0  # with an upper start (robustness_curve), the points from SPLIT·μ* on start from it:
-             # away from the wall they need no chain through the wall points, and a second
-             # process computes them beside those. On the paper's robot (N = 2000) the 4 μ*
-             # point took 63 s from the bisection's gains (w = 0), converged; 136 s from μ*'s
-             # point, not converged; 26 s from the 2.5 μ* point
+SPLIT = 1.5  # with an upper start (robustness_curve), the points from SPLIT·μ* on start from it,
+             # as a second chain that another process computes beside the first: the
+             # synthesis's is the bisection's saddle point, whose μ_u lies between the 1.3 μ*
+             # and 1.7 μ* points on the paper's robot (1.60 μ*). Measured there (N = 2000, one
+             # core): from its gains (w = 0) the 1.7 μ* point took 124 s (tracing included) to
+             # a KKT point at J* = 0.37685215, the chain from the 1.3 μ* point 85 s to
+             # 0.37685258; the 4 μ* point 63 s from them, 136 s from μ*'s point (not converged)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -230,6 +232,13 @@ def _checked_grid(mu_star: float, J_free: float, points, max_points: int,
     return sorted({f * mu_star for f in FACTORS[:max_points]} | set(extra))
 
 
+def upper_grid(mu_star: float, extra: tuple[float, ...] = (),
+               max_points: int = len(FACTORS)) -> list[float]:
+    """The μ of the curve's upper chain (from :data:`SPLIT`·μ* on), rising."""
+    grid = sorted({f * mu_star for f in FACTORS[:max_points]} | set(extra))
+    return [mu for mu in grid if mu >= SPLIT * mu_star]
+
+
 @dataclasses.dataclass(frozen=True)
 class CurvePart:
     """The points of one chain of the curve (:func:`curve_part`); ``reason`` says why the
@@ -328,4 +337,4 @@ def robustness_curve(game: Game, start, mu_star: float, *, J_free: float, points
 
 
 __all__ = ["Curve", "CurvePart", "CurvePoint", "curve_part", "curve_point", "joined",
-           "robustness_curve"]
+           "robustness_curve", "upper_grid"]

@@ -2,24 +2,26 @@
 
     run = CurveRun(game, free, options, progress, info)
     run.start(smallest, share=1)    # its lower chain in a pinned process of its own (.background)
-    upper_part(run.upper(), best)   # its upper chain, in the bisection's process after it
+    upper_part(run.upper(), best)   # its upper chain, where the bisection ran, after it
     curve = run.collect(smallest, best, upper)  # once μ* is final (None: no curve; info says why)
     run.cancel()
 
 The curve (:func:`.curve.robustness_curve`) is two chains of constrained saddle points. The
 lower one, from just above μ* to below :data:`.curve.SPLIT`·μ*, on and near the concavity wall,
-needs only μ*'s point and the fault-free optimum, so it runs while the bisection runs. The upper
-one starts from the bisection's saddle point (its gains, w = 0), so the bisection's process
-computes it after the bisection, while the lower chain is still running; without that start it
-continues the lower chain. The bisection's saddle point may still lower μ*
-(``bisection._from_the_saddle``); the curve is then computed again from the new μ*, in this
-process, so that it always starts from the μ* reported. One worker computes the same two chains
-one after the other, so the results do not depend on the number of workers.
+needs only μ*'s point and the fault-free optimum, so it starts as soon as μ* is known, while
+the bisection runs. The upper one starts from the bisection's saddle point (its gains, w = 0),
+so it runs after the bisection, in the bisection's place (:func:`.pipeline._after_bisection`),
+while the lower chain is still running; without that start it continues the lower chain. The
+bisection's saddle point may still lower μ* (``pipeline._from_the_saddle``); the curve is then
+computed again from the new μ*, in this process, so that it always starts from the μ*
+reported. One worker computes the same two chains one after the other, so the results do not
+depend on the number of workers.
 
 Measured on examples/paper.toml (N = 2000, the 2-core machine): the synthesis took 1218 s with
 two workers against 1611 s with one, with the same results bit for bit (docs/decisions.md,
-"The curve beside the bisection"); 867 s since the curve's wall solves stop where they leave
-the branch (:data:`.curve.WATCH`) and their interior attempt where it is blocked by the wall.
+"The curve beside the bisection"); 880 s since the curve's wall solves stop where they leave
+the branch (:data:`.curve.WATCH`) and their interior attempt where it is blocked by the wall;
+721 s with the μ* search beside the bisection and the curve in these two chains.
 """
 
 from __future__ import annotations
@@ -28,13 +30,14 @@ import numpy as np
 
 from .._jax import jax
 from .background import Background, BackgroundError, usable_cores
-from .curve import FACTORS, SPLIT, Curve, CurvePart, curve_part, joined
+from .curve import FACTORS, SPLIT, Curve, CurvePart, curve_part, joined, upper_grid
 
 
-def upper_start(game, best, mu_star: float):
-    """The start of the curve's upper chain: the bisection's gains ``best.k`` with w = 0, where
-    its μ_u lies below :data:`.curve.SPLIT`·μ* (so that they are concave there); else None."""
-    if best is None or not best.mu < SPLIT * mu_star:
+def upper_start(game, best, mu_first: float):
+    """The start of the curve's upper chain, whose first μ is ``mu_first``: the bisection's
+    gains ``best.k`` with w = 0, where its μ_u lies below mu_first (they have a concave maximum
+    at μ_u, so from there up); else None."""
+    if best is None or not best.mu < mu_first:
         return None
     return tuple(np.asarray(a) for a in game.zero_point(np.asarray(best.k)))
 
@@ -43,7 +46,8 @@ def upper_part(kwargs: dict, best, progress=None) -> CurvePart | str | None:
     """The curve's chain from SPLIT·μ* on, from the bisection's saddle point ``best``
     (:func:`upper_start`; kwargs: :meth:`CurveRun.upper`); None without that start; the error
     in words where the chain raised."""
-    start = upper_start(kwargs["game"], best, kwargs["mu_star"])
+    grid = upper_grid(kwargs["mu_star"], kwargs["extra"])
+    start = None if not grid else upper_start(kwargs["game"], best, grid[0])
     if start is None:
         return None
     try:
@@ -137,8 +141,8 @@ class CurveRun:
             self.info["curve_process"] = f"this process: {job}"
             return False
         self._job, self._started = job, smallest
-        self.info["curve_process"] = ("a process of its own beside the bisection's, which "
-                                      f"computes the points from {SPLIT:g} μ* on after it")
+        self.info["curve_process"] = ("a process of its own beside the bisection's (the points "
+                                      f"below {SPLIT:g} μ*), then the bisection's (the others)")
         if self.progress is not None:
             self.progress({"event": "curve start", "points": self.options.curve_points,
                            "background": True})

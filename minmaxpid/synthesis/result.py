@@ -1,4 +1,4 @@
-"""What :func:`.bisection.synthesize` takes and returns: :class:`SynthesisOptions`,
+"""What :func:`.pipeline.synthesize` takes and returns: :class:`SynthesisOptions`,
 :class:`Synthesis` (the outcome, with μ*, the curve and the tuned point) and :class:`Trial` (one μ
 the bisection tried). Plain frozen data; the algorithm is in :mod:`.bisection`.
 """

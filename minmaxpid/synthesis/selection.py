@@ -3,7 +3,7 @@
     select_mu(game, mu, mu_star, start, curve, options) -> Selection
     select_energy(game, E, curve, options) -> Selection
 
-Without either, the tuned gains are the bisection's saddle point (:func:`.bisection.synthesize`).
+Without either, the tuned gains are the bisection's saddle point (:func:`.pipeline.synthesize`).
 
 **A named μ** ([synthesis] mu or gamma = √μ; ``tune --mu/--gamma``): the constrained saddle
 point at that μ (:mod:`.constrained`): the best gains whose fault player's problem is concave at
