@@ -1,15 +1,16 @@
-"""One worker against two: the robust tune with the curve after the bisection, or beside it.
+"""One worker against two: the robust tune's phases one after the other, or two at a time.
 
     python bench/bench_workers.py [--N 2000] [--config examples/paper.toml]
 
 Runs ``minmaxpid tune CONFIG --N N --no-validate`` twice in fresh processes, one after the
 other (the two-worker run needs both cores, so the pair cannot run side by side): with
-``[solver] workers = 1`` (everything in one process) and ``workers = 2`` (the bisection and the
-curve each in a child pinned to a core of its own; minmaxpid.synthesis.background). Both reuse
+``[solver] workers = 1`` (everything in one process) and ``workers = 2`` (the μ* search beside
+the bisection, then the curve's lower chain beside its upper one, each in a child pinned to a
+core of its own; minmaxpid.synthesis.pipeline). Both reuse
 the persistent compilation cache, which a first, unmeasured run fills. Prints each run's wall
 time and phase times (from result.json), the ratio, and whether μ*, μ_u and the curve's J*
-agree; they may differ in the last digits, because the pinned children run JAX on one core
-(docs/decisions.md, "The curve beside the bisection"). Needs two usable cores.
+agree (bit for bit on the same machine: tests/test_background.py checks it on a small
+problem). Needs two usable cores.
 """
 
 from __future__ import annotations
