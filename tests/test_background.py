@@ -202,3 +202,32 @@ def test_synthesize_with_two_workers_matches_one_worker():
     np.testing.assert_array_equal(two.smallest.k, one.smallest.k)
     assert pickle.dumps(two.certificate) == pickle.dumps(one.certificate)
     assert {e["event"] for e in ev2} == {e["event"] for e in ev1}  # relayed from the children
+
+
+def test_a_bisection_whose_process_fails_runs_here_with_the_same_result(monkeypatch):
+    """The bisection's child cannot run its call (a setup failure): the bisection runs in this
+    process, beside the curve's lower chain, and the synthesis is the one worker's."""
+    import minmaxpid.synthesis.pipeline as pipeline
+    from minmaxpid.synthesis import synthesize
+
+    def unknown(progress=None):  # not importable in the child: a setup failure there
+        return None
+
+    real = Background.start
+    started = []
+
+    def start(function, kwargs, progress=None, share=None):
+        started.append(function.__name__)
+        if function is pipeline.bisect_mu:
+            return real(unknown, {}, progress, share)
+        return real(function, kwargs, progress, share)
+
+    game = joint_game()
+    options = dict(newton=OPTIONS, descent_iterations=3, certify_iterations=2, curve_points=2)
+    one = synthesize(game.problem, "robust", SynthesisOptions(**options, workers=1), game=game)
+    monkeypatch.setattr(pipeline.Background, "start", staticmethod(start))
+    two = synthesize(game.problem, "robust", SynthesisOptions(**options, workers=2), game=game)
+    assert "bisect_mu" in started and two.status == one.status == "converged"
+    assert [(t.mu, t.feasible) for t in two.trials] == [(t.mu, t.feasible) for t in one.trials]
+    assert two.mu == one.mu and two.smallest.mu == one.smallest.mu
+    assert [(p.mu, p.J) for p in two.curve.points] == [(p.mu, p.J) for p in one.curve.points]

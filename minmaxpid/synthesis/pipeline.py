@@ -299,10 +299,16 @@ def _side_by_side(search: dict, bisection: dict, curve: CurveRun, progress, info
             if not exc.setup:
                 raise
             bis_job.cancel()
-            info["workers"] = f"one process: the μ* search's did not run ({exc})"
+            info["workers"] = f"one process: the μ* search's process failed ({exc})"
             return None
         curve.start(smallest, share=1)
-        bis = bis_job.result()
+        try:
+            bis = bis_job.result()
+        except BackgroundError as exc:
+            if not exc.setup:
+                raise
+            # Its process could not run it: here, beside the curve's lower chain.
+            bis = bisect_mu(**bisection, progress=progress)
     finally:
         mu_job.cancel()
         bis_job.cancel()
