@@ -198,6 +198,9 @@ def test_synthesize_with_two_workers_matches_one_worker():
     # The μ* search ran in a child beside the bisection, and gave the same μ* and proof.
     assert two.initial["workers"].startswith("two pinned processes"), two.initial["workers"]
     assert one.initial["workers"] == "one process (one worker)"
+    from minmaxpid.report.synthesis import responses, synthesis_record
+    record = synthesis_record(two, responses(two), config=None, version="test", timing={})
+    assert record["initial"]["processes"] == two.initial["workers"]
     assert two.smallest.mu == one.smallest.mu and math.isfinite(one.smallest.mu)
     np.testing.assert_array_equal(two.smallest.k, one.smallest.k)
     assert pickle.dumps(two.certificate) == pickle.dumps(one.certificate)

@@ -298,7 +298,8 @@ def synthesis_record(synthesis: "Synthesis", trajectories: Mapping[str, "Traject
                     "feedthrough_bound": info.get("feedthrough_bound"),
                     "proposition1": _proposition1(info["proposition1"]),
                     "descent": _descent(info.get("descent"), n),
-                    "coarse_grid": _coarse(info.get("coarse_grid"), n)},
+                    "coarse_grid": _coarse(info.get("coarse_grid"), n),
+                    "processes": info.get("workers")},  # where the phases ran (pipeline.py)
         "responses": {name: response_metrics(traj, p.weights, p.quadrature, p.scheme)
                       for name, traj in trajectories.items()},
         "responses_note": "J here is tau sum(q_hat'Q q_hat + u'R u) over the response with the "
