@@ -5,10 +5,10 @@
     job.cancel()
     run_beside(function, kwargs, progress, share)  # start and wait; here where it cannot start
 
-With two workers (:mod:`.curve_run`), the robustness–performance curve, which needs only μ* and
-the fault-free optimum, runs in one such process while the bisection runs in another, each on
-half of the usable cores (one each on a 2-core machine), and the synthesis's process waits
-(:func:`.pipeline.synthesize`).
+With two workers (:func:`.pipeline.synthesize`), the synthesis's phases run two at a time in
+such processes, each on half of the usable cores (one each on a 2-core machine): the μ* search
+beside the bisection, then the curve's lower chain beside the μ* check and its upper chain;
+the synthesis's process waits.
 
 Why processes, and why pinned (measured on the 2-core machine, a jitted 4000-step scan of
 36 × 36 solves, the time per call): alone, 0.125 s; two threads of one process, no faster than

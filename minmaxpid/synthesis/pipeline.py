@@ -18,7 +18,7 @@ pinned to half of the cores (:mod:`.background`); as 3 ends, the curve's lower c
 place, and as 4 ends, 5 with the upper chain takes the other. With one worker they run here in
 the order 3, 4, 5, the lower chain, the upper chain. Each phase is a pure function of its
 inputs, so the two give the same results bit for bit (tests/test_background.py). The paper
-preset runs 1 and 4 only: the paper's algorithm. A named μ or fault energy budget runs 1–3 and
+preset runs 1, the descent and 4 only: the paper's algorithm. A named μ or fault energy budget runs 1–3 and
 the curve, without the bisection (:mod:`.selection`).
 """
 
