@@ -229,14 +229,17 @@ def _checked_grid(mu_star: float, J_free: float, points, max_points: int,
     for mu in extra:
         if not (math.isfinite(mu) and mu > mu_star):
             raise ValueError(f"every extra μ must be finite and above μ* = {mu_star:.6g}, got {mu!r}")
+    return _grid(mu_star, max_points, extra)
+
+
+def _grid(mu_star: float, max_points: int, extra: tuple[float, ...]) -> list[float]:
     return sorted({f * mu_star for f in FACTORS[:max_points]} | set(extra))
 
 
 def upper_grid(mu_star: float, extra: tuple[float, ...] = (),
                max_points: int = len(FACTORS)) -> list[float]:
     """The μ of the curve's upper chain (from :data:`SPLIT`·μ* on), rising."""
-    grid = sorted({f * mu_star for f in FACTORS[:max_points]} | set(extra))
-    return [mu for mu in grid if mu >= SPLIT * mu_star]
+    return [mu for mu in _grid(mu_star, max_points, extra) if mu >= SPLIT * mu_star]
 
 
 @dataclasses.dataclass(frozen=True)
