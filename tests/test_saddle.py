@@ -152,3 +152,28 @@ def test_a_solve_crawling_along_the_concavity_wall_stops_when_blocked():
     assert [h.J for h in one.history[:stop]] == [h.J for h in free.history[:stop]]
     two = solve_saddle(game, mu, start, blocked=2)
     assert two.status == free.status and two.J == free.J and np.array_equal(two.k, free.k)
+
+
+@pytest.mark.parametrize("with_delta", [True, False])
+def test_line_search_slope_is_the_directional_derivative(game, saddle, with_delta):
+    """The maximiser's merit (forward mode) against reverse mode and a central difference."""
+    from minmaxpid.synthesis.saddle import _value_and_slope
+    args = _args(game)
+    rng = np.random.default_rng(3)
+    d_delta = jnp.asarray(rng.standard_normal(saddle.delta.shape))
+    d_phi = jnp.asarray(rng.standard_normal(saddle.phi.shape))
+    # Off the maximum, where the slope is not zero.
+    k, mu = saddle.k, saddle.mu
+    delta, phi = saddle.delta + 0.1 * d_delta, saddle.phi + 0.1 * d_phi
+    J, slope = _value_and_slope(args[0], args[1], with_delta, *args[2:], k, delta, phi, mu,
+                                d_delta, d_phi)
+    J_ref, _, g_delta, g_phi = game_gradient(*args, k, delta, phi, mu)
+    ref = float(jnp.sum(g_phi * d_phi) + (g_delta @ d_delta if with_delta else 0.0))
+    assert float(J) == pytest.approx(float(J_ref), rel=1e-13)
+    assert abs(ref) > 1e-6
+    assert float(slope) == pytest.approx(ref, rel=1e-10)
+    h = 1e-5
+    dd = d_delta if with_delta else 0.0 * d_delta
+    fd = (float(game_objective(*args, k, delta + h * dd, phi + h * d_phi, mu))
+          - float(game_objective(*args, k, delta - h * dd, phi - h * d_phi, mu))) / (2 * h)
+    assert float(slope) == pytest.approx(fd, rel=1e-6)

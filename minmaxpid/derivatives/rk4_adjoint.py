@@ -12,8 +12,8 @@ H_i = ∇²(λ_{i+1}ᵀ x_{i+1} + L_i), λ the costates. So no [n_x, n_w, n_w] t
 * Forward (``rk4_jacobians``): each RK4 stage is split into its nodes — the gain inputs
   e = E (X, φ) (linear), the products p = k ∘ e (bilinear), u = −(p_P + p_D + p_I), and the
   robot g(y) = (M(q)⁻¹(u − C q̇), q̂ᵀQq̂ + uᵀRu) of y = (q̂, q̇, u) [3n], the one nonlinear node,
-  whose g_y, g_yy come from one hyper-dual lift over the pairs of y on which a = M⁻¹(u − Cq̇)
-  can curve (:func:`robot_node_derivatives`; S's are written out). The Jacobians
+  whose g_y, g_yy come from hyper-dual lifts of M(q) and C(q, q̇)q̇ and the implicit derivatives
+  of the solve (:func:`robot_node_derivatives`; S's are written out). The Jacobians
   in w follow by the chain rule (F_j = [q̇; a; r], r the controller's rates: v̇ = e_P, and the
   measurement filter's ṁ when there is one, all linear in (X, φ)).
 * Backward (``rk4_contracted_hessians``), once λ is known: the adjoints of the nodes run from
@@ -59,18 +59,31 @@ class RK4Cache(NamedTuple):
     k: jax.Array
 
 
-def _gain_input_matrix(loop):
+def _gain_input_matrix(loop) -> np.ndarray:
     """E [3n, n_x + n_phi] with e = E (x, φ): the Jacobian of the linear ``loop.gain_inputs``."""
     n_x = loop.n_x
-    return jax.jacfwd(lambda v: loop.gain_inputs(v[:n_x], v[n_x:]))(
-        jnp.zeros(n_x + loop.n_phi))
+    with jax.ensure_compile_time_eval():  # a constant of the loop, known while tracing
+        return np.asarray(jax.jacfwd(lambda v: loop.gain_inputs(v[:n_x], v[n_x:]))(
+            jnp.zeros(n_x + loop.n_phi)))
 
 
-def _controller_rate_matrix(loop):
+def _controller_rate_matrix(loop) -> np.ndarray:
     """G [n_x − 2n, n_x + n_phi] with r = G (x, φ): the Jacobian of ``loop.controller_rates``."""
     n_x = loop.n_x
-    return jax.jacfwd(lambda v: loop.controller_rates(v[:n_x], v[n_x:]))(
-        jnp.zeros(n_x + loop.n_phi))
+    with jax.ensure_compile_time_eval():
+        return np.asarray(jax.jacfwd(lambda v: loop.controller_rates(v[:n_x], v[n_x:]))(
+            jnp.zeros(n_x + loop.n_phi)))
+
+
+def _rows(E: np.ndarray, X):
+    """E @ X for a constant E [m, p] with a few non-zeros per row (selections and the filter's
+    ±1/T_f): sums of scaled rows of X [p, ...], not a dense product, whose multiply-adds with
+    zeros were most of the forward pass (bench/bench_stage_rk4.py)."""
+    rows = []
+    for i in range(E.shape[0]):
+        terms = [X[j] if E[i, j] == 1.0 else E[i, j] * X[j] for j in np.flatnonzero(E[i])]
+        rows.append(sum(terms[1:], terms[0]) if terms else jnp.zeros(X.shape[1:], X.dtype))
+    return jnp.stack(rows)
 
 
 def robot_node(loop, weights):
@@ -87,27 +100,37 @@ def robot_node(loop, weights):
     return g
 
 
-def _node_pairs(n):
-    """(I, J): the pairs of y = (q̂, q̇, u) [3n] on which ∂²a/∂y² may be non-zero: a is affine
-    in u and M(q) does not depend on q̇, so (u, u) and (q̇, u) are structurally zero."""
-    I, J = np.triu_indices(2 * n)
-    Iu, Ju = np.meshgrid(np.arange(n), 2 * n + np.arange(n), indexing="ij")
-    return np.concatenate([I, Iu.ravel()]), np.concatenate([J, Ju.ravel()])
-
-
 def robot_node_derivatives(loop, weights, y):
     """g, g_y, g_yy of :func:`robot_node` at y [3n]: [n + 1], [n + 1, 3n], [n + 1, 3n, 3n], exact.
 
-    The acceleration a is lifted to hyper-duals over the pairs of :func:`_node_pairs` only
-    (30 of 45 for 3 DOF; the robot and the solve are most of a sweep's cost); the state cost
-    S = q̂ᵀQq̂ + uᵀRu is a quadratic form, its derivatives written out.
+    The robot's own functions are lifted to hyper-duals over their inputs only: M(q) over the n
+    positions, h(q, q̇) = C(q, q̇)q̇ over (q, q̇). The solve a = M⁻¹(u − h) is then differentiated
+    implicitly, from M a = r with r = u − h (the chain rule of a linear solve):
+
+        M a_i = r_i − M_i a,      M a_ij = r_ij − M_ij a − M_i a_j − M_j a_i,
+
+    (M_i = ∂M/∂y_i, non-zero for the positions only), one Cholesky factorisation and 3n + 9n²
+    right-hand sides. Lifting the whole solve instead carried the Cholesky through 30 direction
+    pairs and cost 3.4 times as much (bench/bench_stage_rk4.py), for the same values to
+    round-off. S = q̂ᵀQq̂ + uᵀRu is a quadratic form, its derivatives written out.
     """
     n = loop.n
-    g = robot_node(loop, weights)
-    a, a_y, a_yy = jacobian_hessian(lambda v: g(v)[:n], y, pairs=_node_pairs(n))
+    q_d = jnp.asarray(loop.q_d)
+    robot = loop.robot
+    q_hat, u = y[:n], y[2 * n:]
+    M, M_q, M_qq = jacobian_hessian(lambda v: robot.M(v + q_d).reshape(-1), q_hat)
+    M, M_q, M_qq = M.reshape(n, n), M_q.reshape(n, n, n), M_qq.reshape(n, n, n, n)
+    h, h_z, h_zz = jacobian_hessian(lambda z: robot.Cqd(z[:n] + q_d, z[n:]), y[:2 * n])
+    a = spd_solve(M, u - h)
+    a_y = spd_solve(M, jnp.concatenate([-h_z, jnp.eye(n)], axis=1)
+                    .at[:, :n].add(-jnp.einsum("abi,b->ai", M_q, a)))
+    M_i_a_j = jnp.einsum("abi,bj->aij", M_q, a_y)  # [n, n (i: positions), 3n (j)]
+    rhs = (jnp.zeros((n, 3 * n, 3 * n)).at[:, :2 * n, :2 * n].add(-h_zz)
+           .at[:, :n, :n].add(-jnp.einsum("abij,b->aij", M_qq, a))
+           .at[:, :n, :].add(-M_i_a_j).at[:, :, :n].add(-jnp.swapaxes(M_i_a_j, 1, 2)))
+    a_yy = spd_solve(M, rhs.reshape(n, -1)).reshape(n, 3 * n, 3 * n)
     Q, R = jnp.asarray(weights.Q), jnp.asarray(weights.R)
     Qs, Rs = Q + Q.T, R + R.T
-    q_hat, u = y[:n], y[2 * n:]
     S = q_hat @ (Q @ q_hat) + u @ (R @ u)
     S_y = jnp.concatenate([Qs @ q_hat, jnp.zeros(n), Rs @ u])
     S_yy = jnp.zeros((3 * n, 3 * n)).at[:n, :n].set(Qs).at[2 * n:, 2 * n:].set(Rs)
@@ -136,7 +159,7 @@ def _forward_one(scheme, weights, mu, w):
         X, X_w, F_sum, F_w_sum, S_sum, S_w_sum = carry
         b, c = coef
         e = E[:, :n_x] @ X + E[:, n_x:] @ phi
-        e_w = E[:, :n_x] @ X_w + e_phi_w
+        e_w = _rows(E[:, :n_x], X_w) + e_phi_w
         p_w = k[:, None] * e_w + e[:, None] * K_w
         p = k * e
         u = -(p[:n] + p[n:2 * n] + p[2 * n:])
@@ -146,7 +169,7 @@ def _forward_one(scheme, weights, mu, w):
         g, g_y, g_yy = robot_node_derivatives(loop, weights, y)
         g_w = g_y @ y_w
         F = jnp.concatenate([X[n:2 * n], g[:n], G[:, :n_x] @ X + r_phi])  # f = [q̇; q̈; r]
-        F_w = jnp.concatenate([X_w[n:2 * n], g_w[:n], G[:, :n_x] @ X_w + r_phi_w])
+        F_w = jnp.concatenate([X_w[n:2 * n], g_w[:n], _rows(G[:, :n_x], X_w) + r_phi_w])
         carry = (x + c * tau * F, eye_x + c * tau * F_w, F_sum + b * F, F_w_sum + b * F_w,
                  S_sum + b * g[n], S_w_sum + b * g_w[n])
         return carry, (g_y, g_yy, y_w, e_w)
@@ -180,47 +203,45 @@ def rk4_jacobians(scheme, weights, s, k, phi, mu):
     return L, L_w, A, RK4Cache(g_y, g_yy, y_w, e_w, kk)
 
 
-def _backward_one(scheme, mu, g_y, g_yy, y_w, e_w, k, lam):
-    """H_i = ∇²(λᵀx_{i+1} + L_i) [n_w, n_w] of one stage from its cache and λ = λ_{i+1}."""
-    loop = scheme.loop
-    n, n_x, n_k = loop.n, loop.n_x, loop.n_k
-    n_w = y_w.shape[-1]
-    tau = scheme.tau
-    E_x = _gain_input_matrix(loop)[:, :n_x]
-    G_x = _controller_rate_matrix(loop)[:, :n_x]
-
-    def rk_stage(carry, inputs):  # stage j, from 4 down to 1 (a reversed scan)
-        H, X_bar = carry  # X_bar: adjoint of X_{j+1}, fed back into F_j (zero after stage 4)
-        b, c, g_y, g_yy, y_w, e_w = inputs
-        F_bar = (tau * b / 6.0) * lam + c * tau * X_bar
-        g_bar = jnp.concatenate([F_bar[n:2 * n], (tau * b / 6.0)[None]])
-        y_bar = g_y.T @ g_bar
-        u_bar = y_bar[2 * n:]
-        p_bar = -jnp.concatenate([u_bar, u_bar, u_bar])
-        e_bar = k * p_bar  # the products
-        X_bar = ((E_x.T @ e_bar + G_x.T @ F_bar[2 * n:])  # and the controller's linear rates
-                 .at[:2 * n].add(y_bar[:2 * n]).at[n:2 * n].add(F_bar[:n]))
-        curv = jnp.einsum("c,cab->ab", g_bar, g_yy)
-        H = H + y_w.T @ (curv @ y_w)
-        cross = p_bar[:, None] * e_w  # ∂²(p̄ᵀ(k∘e)): the k rows against e's dependence
-        H = H.at[n_x:n_x + n_k].add(cross).at[:, n_x:n_x + n_k].add(cross.T)
-        return (H, X_bar), None
-
-    (H, _), _ = jax.lax.scan(
-        rk_stage, (jnp.zeros((n_w, n_w)), jnp.zeros(n_x)),
-        (jnp.asarray(RK4_B), jnp.asarray(RK4_C + (0.0,)), g_y, g_yy, y_w, e_w), reverse=True)
-    i_phi = n_x + n_k
-    return H.at[i_phi:, i_phi:].add(-2.0 * tau * mu * jnp.eye(n_w - i_phi))
-
-
 def rk4_contracted_hessians(scheme, cache: RK4Cache, lam, mu):
     """λ_{i+1}ᵀ∇²_w x_{i+1} + ∇²_w L_i for every stage, [N, n_w, n_w].
+
+    The node adjoints run from RK stage 4 down to 1 (four small steps, batched over the N
+    stages); the curvature terms are then summed over the four RK stages in two batched
+    products, y_wᵀ(ḡ·g_yy)y_w, instead of one per RK stage inside the recursion: the same sums,
+    about twice as fast (bench/bench_stage_rk4.py).
 
     Args:
         cache: from :func:`rk4_jacobians`.  lam: [N, n_x] costates λ_1 … λ_N.  mu: scalar.
     """
-    return jax.vmap(lambda *a: _backward_one(scheme, mu, *a))(
-        cache.g_y, cache.g_yy, cache.y_w, cache.e_w, cache.k, lam)
+    loop = scheme.loop
+    n, n_x, n_k = loop.n, loop.n_x, loop.n_k
+    n_w = cache.y_w.shape[-1]
+    tau = scheme.tau
+    E_x = _gain_input_matrix(loop)[:, :n_x]
+    G_x = _controller_rate_matrix(loop)[:, :n_x]
+    coef = tuple(zip(RK4_B, RK4_C + (0.0,)))
+    X_bar = jnp.zeros_like(lam)  # adjoint of X_{j+1}, fed back into F_j (zero after stage 4)
+    g_bars, p_bars = [None] * 4, [None] * 4
+    for j in (3, 2, 1, 0):
+        b, c = coef[j]
+        F_bar = (tau * b / 6.0) * lam + c * tau * X_bar
+        g_bar = jnp.concatenate([F_bar[:, n:2 * n], jnp.full((lam.shape[0], 1), tau * b / 6.0)],
+                                axis=1)
+        y_bar = jnp.einsum("nca,nc->na", cache.g_y[:, j], g_bar)
+        u_bar = y_bar[:, 2 * n:]
+        p_bar = -jnp.concatenate([u_bar, u_bar, u_bar], axis=1)
+        X_bar = (((cache.k * p_bar) @ E_x + F_bar[:, 2 * n:] @ G_x)  # products, rates
+                 .at[:, :2 * n].add(y_bar[:, :2 * n]).at[:, n:2 * n].add(F_bar[:, :n]))
+        g_bars[j], p_bars[j] = g_bar, p_bar
+    g_bar, p_bar = jnp.stack(g_bars, axis=1), jnp.stack(p_bars, axis=1)  # [N, 4, n+1], [N, 4, 3n]
+    curv = jnp.einsum("njc,njcab->njab", g_bar, cache.g_yy)
+    H = jnp.einsum("njav,njaw->nvw", cache.y_w,
+                   jnp.einsum("njab,njbw->njaw", curv, cache.y_w))
+    cross = jnp.sum(p_bar[..., None] * cache.e_w, axis=1)  # ∂²(p̄ᵀ(k∘e)): k rows against e
+    i_k, i_phi = n_x, n_x + n_k
+    H = H.at[:, i_k:i_phi].add(cross).at[:, :, i_k:i_phi].add(jnp.swapaxes(cross, 1, 2))
+    return H.at[:, i_phi:, i_phi:].add(-2.0 * tau * mu * jnp.eye(n_w - i_phi))
 
 
 __all__ = ["RK4Cache", "rk4_jacobians", "rk4_contracted_hessians"]

@@ -105,7 +105,8 @@ def _local_structured(scheme, weights, mu, z):
     f = [q̇; a(y); q̂ + F_p φ_p] with a(y) = M(q)⁻¹(u − C(q, q̇)q̇) and the cost's state part
     S(y) = q̂ᵀQq̂ + uᵀRu, both functions of y = (q̂, q̇, u) [3n] only, and u(z) (eq. 13)
     bilinear in z. So the expensive part (the robot and the solve) is lifted over pairs of y
-    only (:func:`.rk4_adjoint.robot_node_derivatives`: 30 instead of 300 for 3 DOF), u over all
+    only (:func:`.rk4_adjoint.robot_node_derivatives`: M(q) and Cq̇ lifted, the solve
+    differentiated implicitly), u over all
     pairs of z (a few products), and the chain rule assembles g_z = g_y · y_z, g_zz = y_zᵀ g_yy y_z + g_u · u_zz
     for g = (a, S), exactly; the fault term −μ‖φ‖² is added in closed form.
     """

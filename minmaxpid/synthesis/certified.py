@@ -177,9 +177,15 @@ def _fold_gradient(game: Game, k, pt, mu: float, v) -> np.ndarray:
 
 def _m_product(game: Game, a_delta, a_phi, b_delta, b_phi) -> float:
     """aᵀMb with M = 2P0 ⊕ 2τI."""
-    tau = game.problem.horizon.tau
-    P0 = jnp.asarray(game.P0_array)
-    return float(2.0 * a_delta @ (P0 @ b_delta) + 2.0 * tau * jnp.sum(a_phi * b_phi))
+    return float(_m_form(jnp.asarray(game.P0_array), game.problem.horizon.tau, a_delta, a_phi,
+                         b_delta, b_phi))
+
+
+@jax.jit
+def _m_form(P0, tau, a_delta, a_phi, b_delta, b_phi):
+    # One compiled call: the inverse iterations ask for thousands of these, and op-by-op
+    # dispatch cost more than the arithmetic.
+    return 2.0 * a_delta @ (P0 @ b_delta) + 2.0 * tau * jnp.sum(a_phi * b_phi)
 
 
 def _fold_secants(concave) -> tuple[float | None, float | None]:

@@ -31,7 +31,7 @@ import numpy as np
 from .._jax import jax, jnp
 from ..discretize.stability import UnstableStepError, check_step
 from . import riccati
-from .game import Game, game_gradient
+from .game import Game, game_objective
 from .linesearch import StepRejected, wolfe_search
 from .trust_region import LM_FLOOR, alpha_to_bounds, bounded, bounded_step, next_radius
 
@@ -130,10 +130,18 @@ def _args(game: Game):
 
 @partial(jax.jit, static_argnums=(1, 2))
 def _value_and_slope(scheme, weights, with_delta, x_bar0, P0, k, delta, phi, mu, d_delta, d_phi):
-    """J and its slope along (0, d_δ, d_φ) (reverse-mode; the maximiser's line-search merit)."""
-    J, _, g_delta, g_phi = game_gradient(scheme, weights, x_bar0, P0, k, delta, phi, mu)
-    slope = jnp.sum(g_phi * d_phi) + (g_delta @ d_delta if with_delta else 0.0)
-    return J, slope
+    """J and its slope along (0, d_δ, d_φ) (the maximiser's line-search merit).
+
+    Forward mode, one direction: the slope is all the line search needs, and a JVP through the
+    rollout costs about a quarter of the reverse-mode gradient (no tape; bench_synthesis.py).
+    """
+    d_delta = d_delta if with_delta else jnp.zeros_like(delta)
+
+    def along(alpha):
+        return game_objective(scheme, weights, x_bar0, P0, k, delta + alpha * d_delta,
+                              phi + alpha * d_phi, mu)
+
+    return jax.jvp(along, (jnp.zeros(()),), (jnp.ones(()),))
 
 
 def _measure(game: Game, sw: riccati.Sweep, st0: riccati.Stage0) -> dict:
