@@ -236,3 +236,8 @@ def run_main(argv) -> tuple[int, str, str]:
 def affinity(progress=None) -> list[int]:
     """The cores this process may run on (tests/test_background.py calls it in a child)."""
     return sorted(os.sched_getaffinity(0))
+
+
+def pid(progress=None) -> int:
+    """This process's id (tests/test_background.py: which process ran a call)."""
+    return os.getpid()

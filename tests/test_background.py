@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import LINEAR_JOINT, affinity, joint_game
+from helpers import LINEAR_JOINT, affinity, joint_game, pid
 
 from minmaxpid.config import ConfigError, problem_from_dict
 from minmaxpid.synthesis import NewtonOptions, SynthesisOptions, solve_saddle, tune_nominal
@@ -96,6 +96,27 @@ def test_the_shares_split_many_cores_in_halves(monkeypatch):
         assert (background.pinned_cores(0), background.pinned_cores(1)) == halves
 
 
+def test_a_second_call_runs_in_the_same_process_and_equals_one_here(monkeypatch):
+    """then(): the child's next call (what the curve's chains do after the μ* search and the
+    bisection), in the same process, with the same bits as here; none once it is stopped."""
+    monkeypatch.setenv("PYTHONPATH", str(Path(__file__).parent))  # where the child finds pid
+    game = joint_game()
+    mu = 3.0 * certified_threshold(game, game.problem.k0).mu_c
+    job = Background.start(pid, {}, None)
+    first = job.result()
+    assert job.then(solve_saddle, dict(game=game, mu=mu, start=None, options=OPTIONS)) is job
+    there = job.result()
+    assert job.then(pid, {}) is job and job.result() == first != os.getpid()
+    here = solve_saddle(game, mu, None, OPTIONS)
+    assert there.status == here.status == "converged" and there.J == here.J
+    np.testing.assert_array_equal(np.asarray(there.phi), np.asarray(here.phi))
+    why = job.then(solve_saddle, dict(game=game, mu=lambda: 1.0))
+    assert isinstance(why, str) and "cannot be sent" in why
+    job.cancel()
+    assert job._process.poll() is not None
+    assert job.then(pid, {}) == "the process has ended"
+
+
 def test_cancel_stops_the_child():
     game = joint_game()
     mu = 3.0 * certified_threshold(game, game.problem.k0).mu_c
@@ -121,7 +142,7 @@ def test_the_curve_beside_equals_the_curve_here(start):
     events = []
     run = CurveRun(game, free, options, locked(events.append), info)
     assert run.start(smallest, share=1)
-    assert info["curve_process"].startswith("a process of its own beside the bisection")
+    assert info["curve_process"].startswith("a process of its own, beside the bisection")
     there = run.collect(smallest)
     here_info = {"fault_free": {"J": free.J}}
     here = CurveRun(game, free, SynthesisOptions(newton=OPTIONS, curve_points=2, workers=1),
@@ -188,7 +209,7 @@ def test_synthesize_with_two_workers_matches_one_worker():
         runs[w] = (synthesize(game.problem, "robust", options, events.append, game=game), events)
     (one, ev1), (two, ev2) = runs[1], runs[2]
     assert one.status == two.status == "converged", (one.reason, two.reason)
-    assert two.initial["curve_process"].startswith(("a process of its own beside the bisection",
+    assert two.initial["curve_process"].startswith(("the μ* search's process, beside the bisection",
                                                     "this process: the bisection's saddle"))
     assert [(t.mu, t.feasible, t.kind) for t in two.trials] == \
         [(t.mu, t.feasible, t.kind) for t in one.trials]

@@ -69,7 +69,7 @@ class ProgressPrinter:
         elif event.get("event") == "curve start":
             self.say(f"robustness–performance curve: constrained saddle points from just above "
                      f"μ* (at least {event['points']} points)"
-                     + (", in a process of its own beside the bisection's"
+                     + (", beside the bisection"
                         if event.get("background") else ""))
         elif event.get("event") == "fault-free optimum":
             self.say("the fault-free optimum min over the gains of J(φ = 0) (the curve's end, "

@@ -1,16 +1,18 @@
 """The child process of :mod:`.background`: ``python -m minmaxpid.synthesis._worker``.
 
-``--cores C,D,…`` pins it to those cores first. Reads one pickled call (module, function name,
-keyword arguments, compilation cache folder) from stdin, runs it with a ``progress`` that sends each event back, and writes the outcome:
-("result", value), ("raised", "Type: message") when the function raised, ("setup", ...) when
-the call could not be made here (an argument that does not unpickle in a fresh process).
-Nothing else may reach stdout: it carries the messages; print() goes to stderr.
+``--cores C,D,…`` pins it to those cores first. Reads pickled calls (module, function name,
+keyword arguments, compilation cache folder), length-prefixed, from stdin, one after the other
+until stdin closes; runs each with a ``progress`` that sends each event back, and writes its
+outcome: ("result", value), ("raised", "Type: message") when the function raised, ("setup", ...)
+when the call could not be made here (an argument that does not unpickle in a fresh process).
+Later calls reuse what the earlier ones traced and compiled (the point of a second call here
+rather than in a new process). Nothing else may reach stdout: it carries the messages; print()
+goes to stderr.
 """
 
 from __future__ import annotations
 
 import importlib
-import pickle
 import sys
 
 
@@ -23,29 +25,42 @@ def main(argv: list[str]) -> int:
             pass
     out = sys.stdout.buffer
     sys.stdout = sys.stderr
-    from minmaxpid.synthesis.background import write_message  # after the redirection
+    from minmaxpid.synthesis.background import read_message, write_message  # after that
+    cache_on = False
+    while True:
+        try:
+            call = read_message(sys.stdin.buffer)
+        except Exception as exc:  # noqa: BLE001 — a call that does not unpickle here
+            write_message(out, ("setup", f"{type(exc).__name__}: {exc}"))
+            return 0
+        if call is None:  # stdin closed: no more calls
+            return 0
+        _run(out, call, cache_on, write_message)
+        cache_on = cache_on or bool(call[3])
+
+
+def _run(out, call, cache_on: bool, write_message) -> None:
+    """One call and its outcome message."""
     try:
-        module, name, kwargs, cache = pickle.loads(sys.stdin.buffer.read())
+        module, name, kwargs, cache = call
         from minmaxpid._jax import enable_compilation_cache
-        if cache:
+        if cache and not cache_on:
             enable_compilation_cache(cache)
         function = importlib.import_module(module)
         for part in name.split("."):
             function = getattr(function, part)
     except Exception as exc:  # noqa: BLE001 — reported to the parent, which runs it itself
         write_message(out, ("setup", f"{type(exc).__name__}: {exc}"))
-        return 0
+        return
     try:
         value = function(**kwargs, progress=lambda event: write_message(out, ("progress", event)))
     except Exception as exc:  # noqa: BLE001 — the parent reports it as the phase's error
         write_message(out, ("raised", f"{type(exc).__name__}: {exc}"))
-        return 0
+        return
     try:
         write_message(out, ("result", value))
     except Exception as exc:  # noqa: BLE001 — a value that does not pickle: the parent runs it
         write_message(out, ("setup", f"the result cannot be sent back ({type(exc).__name__}: {exc})"))
-    return 0
-
 
 if __name__ == "__main__":
     sys.exit(main(sys.argv[1:]))

@@ -97,18 +97,29 @@ def read_message(stream):
     return pickle.loads(data)
 
 
-class Background:
-    """One call running in a child process; its progress events are relayed to ``progress``
-    from a thread of this process (so ``progress`` must tolerate calls from two threads:
-    :func:`locked` makes any callable do)."""
+def _call(function: Callable, kwargs: dict) -> bytes | str:
+    """The pickled call for the child, or why it cannot leave this process."""
+    call = (function.__module__, function.__qualname__, kwargs,
+            jax.config.jax_compilation_cache_dir or None)
+    try:
+        return pickle.dumps(call, protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception as exc:  # noqa: BLE001 — any pickling failure means "run it here"
+        return f"its arguments cannot be sent to another process ({type(exc).__name__}: {exc})"
 
-    def __init__(self, process: subprocess.Popen, progress: Callable[[dict], None] | None):
+
+class Background:
+    """Calls running in a child process, one at a time; each call's progress events are relayed
+    to its ``progress`` from a thread of this process (so ``progress`` must tolerate calls from
+    two threads: :func:`locked` makes any callable do). :meth:`then` gives the same process its
+    next call, which reuses what the earlier ones traced (measured: about 40 s a phase at
+    N = 2000 against a new process, whose persistent compilation cache spares only the
+    compilation)."""
+
+    def __init__(self, process: subprocess.Popen):
         self._process = process
-        self._progress = progress
+        self._progress = None
         self._outcome = None
-        self._thread = threading.Thread(target=self._relay, name="minmaxpid-background",
-                                        daemon=True)
-        self._thread.start()
+        self._thread = None
 
     @classmethod
     def start(cls, function: Callable, kwargs: dict,
@@ -121,12 +132,9 @@ class Background:
         pool to them; None: not pinned. Returns the running job, or a
         sentence saying why the call cannot leave this process (its arguments do not pickle,
         e.g. a robot defined by a lambda; the child cannot be started)."""
-        call = (function.__module__, function.__qualname__, kwargs,
-                jax.config.jax_compilation_cache_dir or None)
-        try:
-            payload = pickle.dumps(call, protocol=pickle.HIGHEST_PROTOCOL)
-        except Exception as exc:  # noqa: BLE001 — any pickling failure means "run it here"
-            return f"its arguments cannot be sent to another process ({type(exc).__name__}: {exc})"
+        payload = _call(function, kwargs)
+        if isinstance(payload, str):
+            return payload
         # The child imports this copy of minmaxpid, wherever the interpreter would find another.
         root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(
@@ -137,14 +145,39 @@ class Background:
                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
         except OSError as exc:
             return f"no second process could be started ({exc})"
+        job = cls(process)
+        why = job._send(payload, progress)
+        return job if why is None else why
+
+    def _send(self, payload: bytes, progress) -> str | None:
         try:
-            process.stdin.write(payload)
-            process.stdin.close()
-        except OSError as exc:
-            process.kill()
-            process.wait()
+            self._process.stdin.write(HEADER.pack(len(payload)))
+            self._process.stdin.write(payload)
+            self._process.stdin.flush()
+        except (OSError, ValueError) as exc:
+            self.cancel()
             return f"the second process did not take its work ({exc})"
-        return cls(process, progress)
+        self._progress, self._outcome = progress, None
+        self._thread = threading.Thread(target=self._relay, name="minmaxpid-background",
+                                        daemon=True)
+        self._thread.start()
+        return None
+
+    def then(self, function: Callable, kwargs: dict,
+             progress: Callable[[dict], None] | None = None) -> "Background | str":
+        """The next call, in the same process, once :meth:`result` returned the last one's
+        value: this job, or why the call cannot be made there (its arguments do not pickle; the
+        process has ended or failed its last call)."""
+        if self._thread is not None and self._thread.is_alive():
+            raise RuntimeError("the process's last call has not ended")
+        if self._process.poll() is not None:
+            return "the process has ended"
+        if self._outcome is None or self._outcome[0] == "setup":
+            return "the process could not make its last call"
+        payload = _call(function, kwargs)
+        if isinstance(payload, str):
+            return payload
+        return self._send(payload, progress) or self
 
     def _relay(self) -> None:
         stream = self._process.stdout
@@ -163,13 +196,12 @@ class Background:
             else:
                 self._outcome = (kind, body)
                 break
-        stream.close()
 
     def result(self):
-        """Wait for the call; its return value. Raises :class:`BackgroundError`."""
+        """Wait for the current call; its return value. Raises :class:`BackgroundError`."""
         self._thread.join()
-        code = self._process.wait()
         if self._outcome is None:
+            code = self._process.wait()
             raise BackgroundError(f"the second process ended (exit code {code}) without a result",
                                   setup=True)
         kind, body = self._outcome
@@ -178,11 +210,17 @@ class Background:
         raise BackgroundError(body, setup=(kind == "setup"))
 
     def cancel(self) -> None:
-        """Stop the child (its result is not needed)."""
+        """Stop the child (no further result is needed)."""
         if self._process.poll() is None:
             self._process.kill()
         self._process.wait()
-        self._thread.join()
+        if self._thread is not None:
+            self._thread.join()  # the killed child's stdout is at its end
+        for stream in (self._process.stdin, self._process.stdout):
+            try:
+                stream.close()
+            except (OSError, ValueError):
+                pass
 
 
 def run_beside(function: Callable, kwargs: dict, progress: Callable[[dict], None] | None,

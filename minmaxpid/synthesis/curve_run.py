@@ -123,26 +123,35 @@ class CurveRun:
             return None
         return joined(kwargs["mu_star"], kwargs["J_free"], len(FACTORS), lower, upper)
 
-    def start(self, smallest, share: int | None = None) -> bool:
-        """Start the curve's lower chain in a second process (pinned to ``share``,
-        :class:`.Background`) when :func:`workers` allows it and the game pickles; else
-        :meth:`collect` computes it here. Whether it started."""
-        if not self._wanted(smallest):
-            return False
-        if workers(self.options) < 2:
-            self.info["curve_process"] = "this process (one worker)"
-            return False
+    def start(self, smallest, share: int | None = None, worker: Background | None = None) -> bool:
+        """Start the curve's lower chain in a second process when :func:`workers` allows it
+        and the game pickles: ``worker``, a process whose last call has ended (it then belongs
+        to this run, which stops it when done), else a new one pinned to ``share``
+        (:class:`.Background`); else :meth:`collect` computes it here. Whether it started."""
+        job = None
         try:
-            kwargs = self._kwargs(smallest)
-        except Exception:  # noqa: BLE001 — now() reports it, in this process
-            return False
-        job = Background.start(curve_part, kwargs, self.progress, share)
-        if isinstance(job, str):
-            self.info["curve_process"] = f"this process: {job}"
-            return False
+            if not self._wanted(smallest):
+                return False
+            if workers(self.options) < 2:
+                self.info["curve_process"] = "this process (one worker)"
+                return False
+            try:
+                kwargs = self._kwargs(smallest)
+            except Exception:  # noqa: BLE001 — now() reports it, in this process
+                return False
+            job = worker.then(curve_part, kwargs, self.progress) if worker is not None else None
+            if not isinstance(job, Background):
+                job = Background.start(curve_part, kwargs, self.progress, share)
+            if isinstance(job, str):
+                self.info["curve_process"] = f"this process: {job}"
+                return False
+        finally:
+            if worker is not None and job is not worker:
+                worker.cancel()
         self._job, self._started = job, smallest
-        self.info["curve_process"] = ("a process of its own beside the bisection's (the points "
-                                      f"below {SPLIT:g} μ*), then the bisection's (the others)")
+        where = "the μ* search's process" if job is worker else "a process of its own"
+        self.info["curve_process"] = (f"{where}, beside the bisection's (the points below "
+                                      f"{SPLIT:g} μ*), then the bisection's (the others)")
         if self.progress is not None:
             self.progress({"event": "curve start", "points": self.options.curve_points,
                            "background": True})
@@ -163,16 +172,19 @@ class CurveRun:
                 try:
                     lower = job.result()
                 except BackgroundError as exc:
-                    if not exc.setup:  # the curve itself raised there, as it would here
-                        self.info["curve"] = {"error": str(exc)}
-                        return None
-                    self.info["curve_process"] = f"this process: the second one failed ({exc})"
-                else:
+                    lower = exc
+                finally:
+                    job.cancel()  # its process's work is done
+                if not isinstance(lower, BackgroundError):
                     try:
                         return self._joined(self._kwargs(smallest), lower, best, upper)
                     except Exception as exc:  # noqa: BLE001 — as in now()
                         self.info["curve"] = {"error": f"{type(exc).__name__}: {exc}"}
                         return None
+                if not lower.setup:  # the curve itself raised there, as it would here
+                    self.info["curve"] = {"error": str(lower)}
+                    return None
+                self.info["curve_process"] = f"this process: the second one failed ({lower})"
             else:
                 job.cancel()
                 self.info["curve_process"] = "this process: the bisection's saddle point moved μ*"

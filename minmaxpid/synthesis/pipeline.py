@@ -292,6 +292,7 @@ def _side_by_side(search: dict, bisection: dict, curve: CurveRun, progress, info
         mu_job.cancel()
         info["workers"] = f"one process: {bis_job}"
         return None
+    owned = False  # whether the curve took the search's process
     try:
         try:
             smallest, proof, coarse = mu_job.result()
@@ -301,20 +302,33 @@ def _side_by_side(search: dict, bisection: dict, curve: CurveRun, progress, info
             bis_job.cancel()
             info["workers"] = f"one process: the μ* search's process failed ({exc})"
             return None
-        curve.start(smallest, share=1)
+        # The lower chain goes on in the search's process (what it traced is traced).
+        curve.start(smallest, share=1, worker=mu_job)
+        owned = True
         try:
             bis = bis_job.result()
         except BackgroundError as exc:
             if not exc.setup:
                 raise
             # Its process could not run it: here, beside the curve's lower chain.
+            bis_job.cancel()
             bis = bisect_mu(**bisection, progress=progress)
-    finally:
-        mu_job.cancel()
+        after = dict(game=search["game"], smallest=smallest, proof=proof, best=bis.best,
+                     upper=curve.upper())
+        job = bis_job.then(_after_bisection, after, progress)  # in the bisection's process
+        if isinstance(job, str):
+            moved, got, got_proof, upper = run_beside(_after_bisection, after, progress, share=0)
+        else:
+            try:
+                moved, got, got_proof, upper = job.result()
+            except BackgroundError as exc:
+                if not exc.setup:
+                    raise
+                moved, got, got_proof, upper = _after_bisection(**after, progress=progress)
+    finally:  # the curve stops the search's process once it took it
+        if not owned:
+            mu_job.cancel()
         bis_job.cancel()
-    moved, got, got_proof, upper = run_beside(_after_bisection, dict(
-        game=search["game"], smallest=smallest, proof=proof, best=bis.best,
-        upper=curve.upper()), progress, share=0)
     if moved:  # else the same μ* came back as a copy: the one the curve's lower chain started from stays
         smallest, proof = got, got_proof
     info["workers"] = ("two pinned processes: the μ* search then the curve's lower chain; the "
