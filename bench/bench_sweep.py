@@ -9,7 +9,10 @@ worktree; each round times both trees in fresh processes, one after the other, o
 point (examples/paper.toml, robust preset, a fixed perturbed point, μ = 1). Printed per N: the
 median per-sweep time of each tree over the rounds, their ratio, and the largest difference of
 J, the gradient and the stage-0 value function P between the two (round-off when the change is
-a refactoring of the same arithmetic).
+a refactoring of the same arithmetic). Then, per tree, two parts: the robot node's derivatives
+at the 4N RK4 stage points as the tree computes them against one hyper-dual lift of the whole
+node's acceleration (M⁻¹(u − Cq̇) over its 30 direction pairs), and the maximiser's line-search merit (J and
+its slope along a direction) as the tree computes it against reverse mode.
 """
 
 from __future__ import annotations
@@ -48,7 +51,51 @@ for _ in range(7):
     t = time.perf_counter()
     jax.block_until_ready(riccati.sweep(*args))
     times.append(time.perf_counter() - t)
-print(json.dumps({"t": float(np.median(times)), "J": float(sw.J),
+
+def median_time(f, *a):
+    jax.block_until_ready(f(*a))
+    ts = []
+    for _ in range(7):
+        t = time.perf_counter()
+        jax.block_until_ready(f(*a))
+        ts.append(time.perf_counter() - t)
+    return float(np.median(ts))
+
+# The parts this tree may have: the robot node's derivatives (implicit solve against the whole
+# node lifted over its 30 pairs) and the line search's merit (one JVP against reverse mode).
+parts = {}
+try:
+    from functools import partial
+    from minmaxpid.derivatives import rk4_adjoint as R
+    from minmaxpid.derivatives.directions import jacobian_hessian
+    loop, weights = p.scheme.loop, p.weights
+    Y = jnp.asarray(rng.standard_normal((4 * N, 3 * loop.n)) * 0.3)
+    node = R.robot_node(loop, weights)
+    n = loop.n
+    I, J = np.triu_indices(2 * n)
+    Iu, Ju = np.meshgrid(np.arange(n), 2 * n + np.arange(n), indexing="ij")
+    pairs = (np.concatenate([I, Iu.ravel()]), np.concatenate([J, Ju.ravel()]))
+    # The acceleration lifted as a whole over its pairs, the state cost S left out: what
+    # the node's derivatives were before the implicit solve (S's are written out either way).
+    lifted = jax.jit(jax.vmap(lambda y: jacobian_hessian(lambda v: node(v)[:n], y,
+                                                         pairs=pairs)))
+    used = jax.jit(jax.vmap(lambda y: R.robot_node_derivatives(loop, weights, y)))
+    parts["node: as the tree computes it"] = median_time(used, Y)
+    parts["node: the whole node lifted"] = median_time(lifted, Y)
+    from minmaxpid.synthesis.game import game_gradient
+    from minmaxpid.synthesis import saddle
+    d_d, d_f = 0.1 * delta, 0.1 * phi
+
+    @jax.jit
+    def reverse(k, delta, phi, d_d, d_f):
+        J, _, g_d, g_f = game_gradient(*args[:4], k, delta, phi, args[7])
+        return J, jnp.sum(g_f * d_f) + g_d @ d_d
+    merit = partial(saddle._value_and_slope, args[0], args[1], True, *args[2:4])
+    parts["merit: as the tree computes it"] = median_time(merit, k, delta, phi, args[7], d_d, d_f)
+    parts["merit: reverse mode"] = median_time(reverse, k, delta, phi, d_d, d_f)
+except Exception as exc:  # an older tree without one of these
+    parts["error"] = repr(exc)
+print(json.dumps({"t": float(np.median(times)), "J": float(sw.J), "parts": parts,
                   "g": np.concatenate([sw.g_k, sw.g_delta, sw.g_phi.ravel()]).tolist(),
                   "P": np.asarray(sw.P).ravel().tolist()}))
 """
@@ -86,7 +133,21 @@ def main(argv=None) -> int:
                     theirs[0][key] if key != "J" else [theirs[0]["J"]])) for key in ("J", "g", "P")}
                 print(f"N = {N:5d}: this tree {1e3 * t_m:7.1f} ms, {a.against} {1e3 * t_t:7.1f} ms, "
                       f"ratio {t_t / t_m:.2f}x; max |diff| J {diff['J']:.1e}, gradient "
-                      f"{diff['g']:.1e}, P {diff['P']:.1e}", flush=True)
+                      f"{diff['g']:.1e}, P {diff['P']:.1e} (|P| ≤ {max(map(abs, mine[0]['P'])):.1e})",
+                      flush=True)
+                for tree, runs in (("this tree", mine), (a.against, theirs)):
+                    parts = runs[0]["parts"]
+                    if "error" in parts:
+                        print(f"    {tree}: parts not timed ({parts['error'][:80]})")
+                        continue
+                    node = [statistics.median(r["parts"][f"node: {w}"] for r in runs)
+                            for w in ("as the tree computes it", "the whole node lifted")]
+                    merit = [statistics.median(r["parts"][f"merit: {w}"] for r in runs)
+                             for w in ("as the tree computes it", "reverse mode")]
+                    print(f"    {tree}: robot node at {4 * N} points {1e3 * node[0]:.1f} ms "
+                          f"(the whole node lifted: {1e3 * node[1]:.1f} ms, {node[1] / node[0]:.2f}x); "
+                          f"line-search merit {1e3 * merit[0]:.1f} ms (reverse mode: "
+                          f"{1e3 * merit[1]:.1f} ms, {merit[1] / merit[0]:.2f}x)", flush=True)
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(other)], cwd=ROOT,
                            check=False, capture_output=True)

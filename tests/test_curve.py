@@ -376,6 +376,11 @@ def test_the_branch_watch_stops_at_the_first_tested_iterate_off_it_and_bisects_f
             break
     assert asked == [1, 4, 16] and watch.bad == 16 and watch.good == 4
     assert tuple(curve_mod.WATCH[:3]) == (1, 4, 16)
+    # From 16 on, a solve that leaves the branch runs at most 8 iterations off it untested
+    # (at 1.1 μ* on the paper's robot it left after 17, and ran to the cap of 40).
+    from minmaxpid.synthesis.interior import MAX_ITERATIONS
+    later = [i for i in curve_mod.WATCH if i >= 16] + [MAX_ITERATIONS]
+    assert max(b - a for a, b in zip(later, later[1:])) <= 8
     _, d0, f0 = game.zero_point(k0)
     r = ConstrainedSaddle("not converged", "stopped", 1.0, path[-1][0], np.asarray(d0),
                           np.asarray(f0), path[-1][1], 0.9, (), {}, {"stationarity": math.nan},

@@ -78,7 +78,7 @@ def _controller_rate_matrix(loop) -> np.ndarray:
 def _rows(E: np.ndarray, X):
     """E @ X for a constant E [m, p] with a few non-zeros per row (selections and the filter's
     ±1/T_f): sums of scaled rows of X [p, ...], not a dense product, whose multiply-adds with
-    zeros were most of the forward pass (bench/bench_stage_rk4.py)."""
+    zeros were most of the forward pass's cost outside the robot node."""
     rows = []
     for i in range(E.shape[0]):
         terms = [X[j] if E[i, j] == 1.0 else E[i, j] * X[j] for j in np.flatnonzero(E[i])]
@@ -111,7 +111,7 @@ def robot_node_derivatives(loop, weights, y):
 
     (M_i = ∂M/∂y_i, non-zero for the positions only), one Cholesky factorisation and 3n + 9n²
     right-hand sides. Lifting the whole solve instead carried the Cholesky through 30 direction
-    pairs and cost 3.4 times as much (bench/bench_stage_rk4.py), for the same values to
+    pairs and cost 3.4 times as much (``python bench/bench_sweep.py``), for the same values to
     round-off. S = q̂ᵀQq̂ + uᵀRu is a quadratic form, its derivatives written out.
     """
     n = loop.n
@@ -209,7 +209,8 @@ def rk4_contracted_hessians(scheme, cache: RK4Cache, lam, mu):
     The node adjoints run from RK stage 4 down to 1 (four small steps, batched over the N
     stages); the curvature terms are then summed over the four RK stages in two batched
     products, y_wᵀ(ḡ·g_yy)y_w, instead of one per RK stage inside the recursion: the same sums,
-    about twice as fast (bench/bench_stage_rk4.py).
+    about twice as fast (measured at N = 2000; the whole sweep: ``python bench/bench_sweep.py
+    --against 28d2efb``).
 
     Args:
         cache: from :func:`rk4_jacobians`.  lam: [N, n_x] costates λ_1 … λ_N.  mu: scalar.

@@ -2,13 +2,14 @@
 
     job = Background.start(function, kwargs, progress, share)  # a str: it cannot leave here
     job.result() -> what function(**kwargs, progress=...) returned (or raises BackgroundError)
+    job.then(function, kwargs, progress)  # the next call, in the same process
     job.cancel()
     run_beside(function, kwargs, progress, share)  # start and wait; here where it cannot start
 
 With two workers (:func:`.pipeline.synthesize`), the synthesis's phases run two at a time in
-such processes, each on half of the usable cores (one each on a 2-core machine): the μ* search
-beside the bisection, then the curve's lower chain beside the μ* check and its upper chain;
-the synthesis's process waits.
+two such processes, each on half of the usable cores (one each on a 2-core machine): the μ*
+search then the curve's lower chain in one, the bisection then the μ* check and the curve's
+upper chain in the other (:meth:`Background.then`); the synthesis's process waits.
 
 Why processes, and why pinned (measured on the 2-core machine, a jitted 4000-step scan of
 36 × 36 solves, the time per call): alone, 0.125 s; two threads of one process, no faster than
@@ -111,9 +112,10 @@ class Background:
     """Calls running in a child process, one at a time; each call's progress events are relayed
     to its ``progress`` from a thread of this process (so ``progress`` must tolerate calls from
     two threads: :func:`locked` makes any callable do). :meth:`then` gives the same process its
-    next call, which reuses what the earlier ones traced (measured: about 40 s a phase at
-    N = 2000 against a new process, whose persistent compilation cache spares only the
-    compilation)."""
+    next call, which reuses what the earlier ones traced and compiled; a new process reloads
+    the compiled programs from the persistent cache but traces them again (measured on the
+    paper's robot, N = 2000: the curve's lower chain 408 s in the μ* search's process against
+    427 s in a new one, the same points bit for bit)."""
 
     def __init__(self, process: subprocess.Popen):
         self._process = process

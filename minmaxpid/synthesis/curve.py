@@ -42,12 +42,14 @@ FACTORS = (1.01, 1.1, 1.3, 1.7, 2.5, 4.0, 7.0, 12.0, 20.0, 35.0, 60.0, 100.0, 20
            800.0, 1600.0, 3200.0)
 WITHIN = 0.01  # the curve's end: J* ≤ (1 + WITHIN)·J_free
 BRANCH_RTOL = 1e-5  # two maxima at one μ and one k with J this close are the same one
-WATCH = (1, 4, 16)  # the wall solve's iterates tested against the branch as it runs: a test (a
-                    # maximum from above) costs about two iterations, and an iterate that left
-                    # the branch is not expected to come back, so the solve stops at the first
-                    # tested one off it. At 1.01 μ* on the paper's robot (N = 2000) iterate 1
-                    # already had: untested, the solve ran its 40 iterations and the fall-back's
-                    # bisection went back to the start (264 s against 119 s with the test)
+WATCH = (1, 4, 16, 24, 32)  # the wall solve's iterates tested against the branch as it runs:
+                    # a test (a maximum from above) costs about two iterations, and an iterate
+                    # that left the branch is not expected to come back, so the solve stops at
+                    # the first tested one off it. At 1.01 μ* on the paper's robot (N = 2000)
+                    # iterate 1 already had: untested, the solve ran its 40 iterations and the
+                    # fall-back's bisection went back to the start (264 s against 119 s with the
+                    # test). At 1.1 μ* it left after iterate 17: with 16 the last test, the solve
+                    # ran 23 iterations off the branch.
 SPLIT = 1.5  # with an upper start (robustness_curve), the points from SPLIT·μ* on start from it,
              # as a second chain that another process computes beside the first: the
              # synthesis's is the bisection's saddle point, whose μ_u lies between the 1.3 μ*

@@ -14,8 +14,9 @@ The phases of the robust preset, each a function of what the earlier ones gave:
    chain from the bisection's saddle point (:mod:`.curve_run`).
 
 With two workers (:func:`.curve_run.workers`), 3 and 4 run side by side, each in a child process
-pinned to half of the cores (:mod:`.background`); as 3 ends, the curve's lower chain takes its
-place, and as 4 ends, 5 with the upper chain takes the other. With one worker they run here in
+pinned to half of the cores (:mod:`.background`); as 3 ends, the curve's lower chain goes on
+in its process, and as 4 ends, 5 with the upper chain in the other (each reusing what its
+process traced). With one worker they run here in
 the order 3, 4, 5, the lower chain, the upper chain. Each phase is a pure function of its
 inputs, so the two give the same results bit for bit (tests/test_background.py). The paper
 preset runs 1, the descent and 4 only: the paper's algorithm. A named μ or fault energy budget runs 1–3 and

@@ -133,7 +133,7 @@ def _value_and_slope(scheme, weights, with_delta, x_bar0, P0, k, delta, phi, mu,
     """J and its slope along (0, d_δ, d_φ) (the maximiser's line-search merit).
 
     Forward mode, one direction: the slope is all the line search needs, and a JVP through the
-    rollout costs about a quarter of the reverse-mode gradient (no tape; bench_synthesis.py).
+    rollout costs about a quarter of the reverse-mode gradient (no tape; bench/bench_sweep.py).
     """
     d_delta = d_delta if with_delta else jnp.zeros_like(delta)
 
