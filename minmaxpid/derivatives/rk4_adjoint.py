@@ -59,20 +59,22 @@ class RK4Cache(NamedTuple):
     k: jax.Array
 
 
+def _linear_matrix(loop, f) -> np.ndarray:
+    """The Jacobian [m, n_x + n_phi] of a map f(x, φ) of the loop that is linear: a constant of
+    the loop, computed while tracing (NumPy), so that :func:`_rows` can read its zeros."""
+    n_x = loop.n_x
+    with jax.ensure_compile_time_eval():
+        return np.asarray(jax.jacfwd(lambda v: f(v[:n_x], v[n_x:]))(jnp.zeros(n_x + loop.n_phi)))
+
+
 def _gain_input_matrix(loop) -> np.ndarray:
     """E [3n, n_x + n_phi] with e = E (x, φ): the Jacobian of the linear ``loop.gain_inputs``."""
-    n_x = loop.n_x
-    with jax.ensure_compile_time_eval():  # a constant of the loop, known while tracing
-        return np.asarray(jax.jacfwd(lambda v: loop.gain_inputs(v[:n_x], v[n_x:]))(
-            jnp.zeros(n_x + loop.n_phi)))
+    return _linear_matrix(loop, loop.gain_inputs)
 
 
 def _controller_rate_matrix(loop) -> np.ndarray:
     """G [n_x − 2n, n_x + n_phi] with r = G (x, φ): the Jacobian of ``loop.controller_rates``."""
-    n_x = loop.n_x
-    with jax.ensure_compile_time_eval():
-        return np.asarray(jax.jacfwd(lambda v: loop.controller_rates(v[:n_x], v[n_x:]))(
-            jnp.zeros(n_x + loop.n_phi)))
+    return _linear_matrix(loop, loop.controller_rates)
 
 
 def _rows(E: np.ndarray, X):

@@ -26,7 +26,6 @@ def main(argv: list[str]) -> int:
     out = sys.stdout.buffer
     sys.stdout = sys.stderr
     from minmaxpid.synthesis.background import read_message, write_message  # after that
-    cache_on = False
     while True:
         try:
             call = read_message(sys.stdin.buffer)
@@ -35,16 +34,15 @@ def main(argv: list[str]) -> int:
             return 0
         if call is None:  # stdin closed: no more calls
             return 0
-        _run(out, call, cache_on, write_message)
-        cache_on = cache_on or bool(call[3])
+        _run(out, call, write_message)
 
 
-def _run(out, call, cache_on: bool, write_message) -> None:
+def _run(out, call, write_message) -> None:
     """One call and its outcome message."""
     try:
         module, name, kwargs, cache = call
         from minmaxpid._jax import enable_compilation_cache
-        if cache and not cache_on:
+        if cache:  # once set, later calls keep it (enable_compilation_cache returns it)
             enable_compilation_cache(cache)
         function = importlib.import_module(module)
         for part in name.split("."):

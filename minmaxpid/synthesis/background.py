@@ -226,11 +226,16 @@ class Background:
 
 
 def run_beside(function: Callable, kwargs: dict, progress: Callable[[dict], None] | None,
-               share: int | None = None):
-    """``function(**kwargs, progress=progress)`` in a child process pinned to ``share``, waiting
-    for it; in this process where it cannot run there (a setup failure). A call that raised
-    there raises :class:`BackgroundError` here."""
-    job = Background.start(function, kwargs, progress, share)
+               share: int | None = None, job: Background | None = None):
+    """``function(**kwargs, progress=progress)`` in a child process, waiting for it: ``job``'s,
+    whose last call has ended, where it takes the call, else a new one pinned to ``share``; in
+    this process where it cannot run there (a setup failure). The child is stopped afterwards.
+    A call that raised there raises :class:`BackgroundError` here."""
+    child = None if job is None else job.then(function, kwargs, progress)
+    if isinstance(child, str):  # that process cannot take it: a new one
+        job.cancel()
+        child = None
+    job = Background.start(function, kwargs, progress, share) if child is None else child
     if not isinstance(job, str):
         try:
             return job.result()

@@ -316,16 +316,8 @@ def _side_by_side(search: dict, bisection: dict, curve: CurveRun, progress, info
             bis = bisect_mu(**bisection, progress=progress)
         after = dict(game=search["game"], smallest=smallest, proof=proof, best=bis.best,
                      upper=curve.upper())
-        job = bis_job.then(_after_bisection, after, progress)  # in the bisection's process
-        if isinstance(job, str):
-            moved, got, got_proof, upper = run_beside(_after_bisection, after, progress, share=0)
-        else:
-            try:
-                moved, got, got_proof, upper = job.result()
-            except BackgroundError as exc:
-                if not exc.setup:
-                    raise
-                moved, got, got_proof, upper = _after_bisection(**after, progress=progress)
+        moved, got, got_proof, upper = run_beside(_after_bisection, after, progress, share=0,
+                                                  job=bis_job)  # in the bisection's process
     finally:  # the curve stops the search's process once it took it
         if not owned:
             mu_job.cancel()
