@@ -83,14 +83,17 @@ try:
     parts["node: as the tree computes it"] = median_time(used, Y)
     parts["node: the whole node lifted"] = median_time(lifted, Y)
     from minmaxpid.synthesis.game import game_gradient
-    from minmaxpid.synthesis import saddle
+    try:
+        from minmaxpid.synthesis.game import value_and_slope
+    except ImportError:  # a tree from before it moved there
+        from minmaxpid.synthesis.saddle import _value_and_slope as value_and_slope
     d_d, d_f = 0.1 * delta, 0.1 * phi
 
     @jax.jit
     def reverse(k, delta, phi, d_d, d_f):
         J, _, g_d, g_f = game_gradient(*args[:4], k, delta, phi, args[7])
         return J, jnp.sum(g_f * d_f) + g_d @ d_d
-    merit = partial(saddle._value_and_slope, args[0], args[1], True, *args[2:4])
+    merit = partial(value_and_slope, args[0], args[1], True, *args[2:4])
     parts["merit: as the tree computes it"] = median_time(merit, k, delta, phi, args[7], d_d, d_f)
     parts["merit: reverse mode"] = median_time(reverse, k, delta, phi, d_d, d_f)
 except Exception as exc:  # an older tree without one of these

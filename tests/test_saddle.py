@@ -157,7 +157,7 @@ def test_a_solve_crawling_along_the_concavity_wall_stops_when_blocked():
 @pytest.mark.parametrize("with_delta", [True, False])
 def test_line_search_slope_is_the_directional_derivative(game, saddle, with_delta):
     """The maximiser's merit (forward mode) against reverse mode and a central difference."""
-    from minmaxpid.synthesis.saddle import _value_and_slope
+    from minmaxpid.synthesis.game import value_and_slope as _value_and_slope
     args = _args(game)
     rng = np.random.default_rng(3)
     d_delta = jnp.asarray(rng.standard_normal(saddle.delta.shape))

@@ -18,8 +18,8 @@ Presets (docs/formulation.md §10):
   "A measurement filter").
 
 ``game_objective`` / ``game_gradient`` / ``dense_hessian`` are the plain JAX autodiff forms of
-the game: the reference for the structured Newton step (tests, benchmark) and the merit of the
-line search.
+the game: the reference for the structured Newton step (tests, benchmark); ``value_and_slope``
+is the merit of the maximiser's line search.
 """
 
 from __future__ import annotations
@@ -113,6 +113,22 @@ def game_gradient(scheme, weights, x_bar0, P0, k, delta, phi, mu):
     J, grads = jax.value_and_grad(game_objective, argnums=(4, 5, 6))(
         scheme, weights, x_bar0, P0, k, delta, phi, mu)
     return (J, *grads)
+
+
+@partial(jax.jit, static_argnums=(1, 2))
+def value_and_slope(scheme, weights, with_delta, x_bar0, P0, k, delta, phi, mu, d_delta, d_phi):
+    """J and its slope along (0, d_δ, d_φ) (the maximiser's line-search merit).
+
+    Forward mode, one direction: the slope is all the line search needs, and a JVP through the
+    rollout costs about a quarter of the reverse-mode gradient (no tape; bench/bench_sweep.py).
+    """
+    d_delta = d_delta if with_delta else jnp.zeros_like(delta)
+
+    def along(alpha):
+        return game_objective(scheme, weights, x_bar0, P0, k, delta + alpha * d_delta,
+                              phi + alpha * d_phi, mu)
+
+    return jax.jvp(along, (jnp.zeros(()),), (jnp.ones(()),))
 
 
 def flatten(k, delta, phi, with_delta: bool):

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from functools import partial
 from typing import Callable, NamedTuple
 
 import numpy as np
@@ -31,7 +30,7 @@ import numpy as np
 from .._jax import jax, jnp
 from ..discretize.stability import UnstableStepError, check_step
 from . import riccati
-from .game import Game, game_objective
+from .game import Game, value_and_slope
 from .linesearch import StepRejected, wolfe_search
 from .trust_region import LM_FLOOR, alpha_to_bounds, bounded, bounded_step, next_radius
 
@@ -126,22 +125,6 @@ class Saddle:
 def _args(game: Game):
     p = game.problem
     return (p.scheme, p.weights, jnp.asarray(p.x0), jnp.asarray(game.P0_array))
-
-
-@partial(jax.jit, static_argnums=(1, 2))
-def _value_and_slope(scheme, weights, with_delta, x_bar0, P0, k, delta, phi, mu, d_delta, d_phi):
-    """J and its slope along (0, d_δ, d_φ) (the maximiser's line-search merit).
-
-    Forward mode, one direction: the slope is all the line search needs, and a JVP through the
-    rollout costs about a quarter of the reverse-mode gradient (no tape; bench/bench_sweep.py).
-    """
-    d_delta = d_delta if with_delta else jnp.zeros_like(delta)
-
-    def along(alpha):
-        return game_objective(scheme, weights, x_bar0, P0, k, delta + alpha * d_delta,
-                              phi + alpha * d_phi, mu)
-
-    return jax.jvp(along, (jnp.zeros(()),), (jnp.ones(()),))
 
 
 def _measure(game: Game, sw: riccati.Sweep, st0: riccati.Stage0) -> dict:
@@ -248,7 +231,7 @@ class _Game:
             d_delta, d_phi = riccati.direction(self.n_x, with_delta, sw, st0, jnp.zeros_like(k))
 
             def minus_J(alpha):
-                J, slope = _value_and_slope(self.scheme, self.weights, with_delta, self.x_bar0,
+                J, slope = value_and_slope(self.scheme, self.weights, with_delta, self.x_bar0,
                                             self.P0, k, delta + alpha * d_delta,
                                             phi + alpha * d_phi, self.mu, d_delta, d_phi)
                 return -float(J), -float(slope)
