@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import scipy.optimize
 
-from minmaxpid.synthesis.interior import barrier_newton
+from minmaxpid.synthesis.interior import barrier_newton, kkt_error
 
 P = np.array([2.0, 1.0])  # the point projected onto the unit disc: x* = P/|P|, λ* = |P| − 1
 
@@ -44,6 +44,32 @@ def test_barrier_newton_reaches_the_projection_and_its_multiplier(hidden):
     ref = scipy.optimize.minimize(lambda x: (x - P) @ (x - P), np.zeros(2), method="SLSQP",
                                   constraints=[{"type": "ineq", "fun": lambda x: 1.0 - x @ x}])
     assert r.f == pytest.approx(ref.fun, rel=1e-4)
+
+
+def test_a_start_near_the_kkt_point_starts_at_a_small_weight_and_stays_there():
+    """Started 1e-5 inside the boundary on the ray of the projection, the solve starts at the
+    largest weight at or below the start's KKT error: it never moves farther from the boundary
+    than the start (a weight of 1e-1 would centre it at c ≈ 0.08 first) and ends at x*. The KKT
+    error against closed forms: zero at x* (∇f = λ*∇c); at the origin, where ∇c = 0 and the
+    box's gaps are 3, the least-squares multiplier z of a coordinate with gradient g_i is
+    g_i/(1 + 3²), leaving |g_i|·9/10 (complementarity 3z smaller): 2·2·0.9 = 3.6."""
+    value, derivatives = _problem()
+    lo, hi = np.full(2, -3.0), np.full(2, 3.0)
+    x_star = P / np.linalg.norm(P)
+    start = x_star * np.sqrt(1.0 - 1e-5)
+    rhos = (1e-1, 1e-3, 1e-5, 1e-7)
+    g, _, G = derivatives(start)
+    error = kkt_error(g, G, np.array([1.0 - start @ start]), start - lo, hi - start)
+    assert 1e-6 < error < 1e-4
+    r = barrier_newton(value, derivatives, start, lo, hi, rhos=rhos)
+    assert r.history[0][0] == max(rho for rho in rhos if rho <= error)
+    assert min(1.0 - t @ t for t, _ in r.path) > 0.0
+    assert max(1.0 - t @ t for t, _ in r.path) <= 1.0001e-5
+    assert np.allclose(r.theta, x_star, atol=1e-6) and r.iterations <= 6
+    g, _, G = derivatives(x_star)
+    assert kkt_error(g, G, np.array([0.0]), x_star - lo, hi - x_star) == pytest.approx(0.0, abs=1e-9)
+    g0, _, G0 = derivatives(np.zeros(2))
+    assert kkt_error(g0, G0, np.array([1.0]), -lo, hi) == pytest.approx(3.6, rel=1e-9)
 
 
 def test_barrier_newton_keeps_an_active_box_bound_and_refuses_a_bad_start():

@@ -31,6 +31,15 @@ point, damped BFGS restarted per weight reached one; docs/decisions.md has the m
 The sum is made positive definite by its eigenvalues'
 absolute values, at least 10⁻⁸ of the largest.
 
+The first weight. A warm start (the curve's points start from the last one's gains, and from
+the unconstrained Newton solve's last point, which stops on the wall) is nearly a KKT point
+already, and a weight far above its KKT error pushes it off the constraints it sits on, only for
+the later weights to bring it back: measured on the paper's robot at 1.7 μ* (N = 500), from the
+1.3 μ* point, ρ = 10⁻² raised f by 3 % over 12 iterations and the solve took 38 to end 2·10⁻⁵
+above its start. So the solve starts at the largest weight of ``rhos`` at or below the start's
+own KKT error (:func:`kkt_error`: least-squares multipliers, complementarity charged), the
+usual warm start of interior-point methods (the first weight otherwise).
+
 The line search. Backtracking from α = 1 (at most the fraction 0.99 of the way to a bound),
 halving on an Armijo failure and on a refused trial alike: a trial whose V does not exist is
 never more than a shorter step. This is what SLSQP's line search could not do.
@@ -43,6 +52,7 @@ import math
 from typing import Callable
 
 import numpy as np
+import scipy.optimize
 
 RHOS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)   # the barrier weights, in units of f (f = V/V_ref ≈ 1)
 KAPPA = 10.0                      # a weight's problem is solved when its KKT error is ≤ κρ,
@@ -109,6 +119,19 @@ def _damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
     return B - np.outer(Bs, Bs) / sBs + np.outer(r, r) / float(r @ s)
 
 
+def kkt_error(g_f, G_c, c, lo_gap, hi_gap) -> float:
+    """The KKT error of a point in units of f: max(‖∇f − G_cᵀλ − z_lo + z_hi‖∞, max λ_i c_i)
+    with the non-negative multipliers (λ, z) that minimise the stationarity and complementarity
+    residuals together (scipy.optimize.nnls on the stacked system; a far constraint, charged for
+    its distance, takes up no gradient)."""
+    n = g_f.size
+    A = np.hstack([G_c.T, np.eye(n), -np.eye(n)])
+    gaps = np.concatenate([c, lo_gap, hi_gap])
+    mult, _ = scipy.optimize.nnls(np.vstack([A, np.diag(gaps)]),
+                                  np.concatenate([g_f, np.zeros(gaps.size)]))
+    return max(float(np.max(np.abs(g_f - A @ mult))), float(np.max(mult * gaps)))
+
+
 def _dual_step(x, dx) -> float:
     """The longest step ≤ 1 along dx that keeps x > 0 (fraction to the boundary)."""
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -157,7 +180,10 @@ def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
     B = np.zeros((theta.size, theta.size))  # the learnt Σ λ_i(−∇²c_i), restarted per weight
     history, iterations, reason = [], 0, ""
     path = [(theta, f)]
-    lam, z_lo, z_hi = rhos[0] / c, rhos[0] / (theta - lo), rhos[0] / (hi - theta)
+    # The first weight: the largest at or below the start's KKT error (the module docstring).
+    error0 = kkt_error(g_f, G_c, c, theta - lo, hi - theta)
+    stage = next((i for i, r in enumerate(rhos) if r <= error0), len(rhos) - 1)
+    lam, z_lo, z_hi = (rhos[stage] / c, rhos[stage] / (theta - lo), rhos[stage] / (hi - theta))
 
     def phi_of(rho, f_, c_, t):
         return f_ - rho * (np.sum(np.log(c_)) + np.sum(np.log(t - lo)) + np.sum(np.log(hi - t)))
@@ -172,7 +198,6 @@ def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
                               float(np.max(np.abs(z_hi * (hi - theta) - rho))))
         return stationarity <= max(KAPPA * rho, STATIONARY) and complementarity <= KAPPA * rho
 
-    stage = 0
     while True:
         rho = rhos[stage]
         if solved(rho):
