@@ -7,8 +7,7 @@ from μ*'s point) is solved twice in this process: with the barrier's first weig
 KKT error (:func:`minmaxpid.synthesis.interior.kkt_error`, as the product does) and with it at
 ρ = 10⁻² whatever the start (as before). For each point it prints the barrier's first weight,
 its iterations, the time, J* and the status of both, and the ratio of the chain's times. The
-chain "as before" runs second, so the tracing is paid by the first: its ratio understates the
-gain by that much. μ*'s point is the synthesis's (run up to the curve and stopped; with the
+first point is solved once untimed before both, so that neither chain pays for tracing. μ*'s point is the synthesis's (run up to the curve and stopped; with the
 default N = 500 there is no coarse grid, a few minutes on two cores).
 """
 
@@ -64,6 +63,8 @@ def main(argv=None) -> None:
 
     constrained.barrier_newton = recorded
     try:
+        curve_mod.curve_point(game, args.factors[0] * mu_star, start, options)  # traces
+        solves.clear()
         warm = _chain(game, start, mu_star, options, args.factors, solves)
         interior.kkt_error = lambda *a: math.inf  # the first weight whatever the start
         cold = _chain(game, start, mu_star, options, args.factors, solves)
