@@ -53,6 +53,19 @@ def mu_star_point(problem):
     raise RuntimeError("the synthesis reached no curve (no μ*)")
 
 
+def paper_mu_star(N: int):
+    """The paper's experiment on N steps (compilation cache on) and the curve's keyword arguments
+    at its synthesis's μ*, printing the core count, N, μ* and the seconds to it."""
+    enable_compilation_cache()
+    problem = load_problem(ROOT / "examples/paper.toml")
+    problem = problem.replace(horizon=Horizon(problem.horizon.t_f, N))
+    print(f"cores: {os.cpu_count()}, N = {N}")
+    t = time.perf_counter()
+    kw = mu_star_point(problem)
+    print(f"μ* = {kw['mu_star']:.8g} ({time.perf_counter() - t:.0f} s)")
+    return kw
+
+
 def _untested(self, i, k, J):  # the branch tested only after the solve, as before
     return True
 
@@ -62,14 +75,8 @@ def main(argv=None) -> None:
     ap.add_argument("--N", type=int, default=2000)
     ap.add_argument("--factors", type=float, nargs="+", default=[1.01, 1.1])
     args = ap.parse_args(argv)
-    enable_compilation_cache()
-    problem = load_problem(ROOT / "examples/paper.toml")
-    problem = problem.replace(horizon=Horizon(problem.horizon.t_f, args.N))
-    print(f"cores: {os.cpu_count()}, N = {args.N}")
-    t = time.perf_counter()
-    kw = mu_star_point(problem)
+    kw = paper_mu_star(args.N)
     game, start, mu_star, options = kw["game"], kw["start"], kw["mu_star"], kw["options"]
-    print(f"μ* = {mu_star:.8g} ({time.perf_counter() - t:.0f} s)")
     watched = curve_mod._BranchWatch.__call__
     print("| f | branch test | s | J* | status | reason |")
     print("|---|---|---|---|---|---|")

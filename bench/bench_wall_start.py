@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -24,8 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from bench_curve_watch import mu_star_point  # noqa: E402
-from minmaxpid import Horizon, enable_compilation_cache, load_problem  # noqa: E402
+from bench_curve_watch import paper_mu_star  # noqa: E402
 from minmaxpid.synthesis import constrained, curve as curve_mod, interior  # noqa: E402
 
 
@@ -47,14 +45,8 @@ def main(argv=None) -> None:
     ap.add_argument("--N", type=int, default=500)
     ap.add_argument("--factors", type=float, nargs="+", default=[1.1, 1.3, 1.7, 2.5, 4.0, 7.0])
     args = ap.parse_args(argv)
-    enable_compilation_cache()
-    problem = load_problem(ROOT / "examples/paper.toml")
-    problem = problem.replace(horizon=Horizon(problem.horizon.t_f, args.N))
-    print(f"cores: {os.cpu_count()}, N = {args.N}")
-    t = time.perf_counter()
-    kw = mu_star_point(problem)
+    kw = paper_mu_star(args.N)
     game, start, mu_star, options = kw["game"], kw["start"], kw["mu_star"], kw["options"]
-    print(f"μ* = {mu_star:.8g} ({time.perf_counter() - t:.0f} s)")
     solves, barrier, error = [], constrained.barrier_newton, interior.kkt_error
 
     def recorded(*a, **k):

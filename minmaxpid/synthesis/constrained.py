@@ -42,7 +42,6 @@ import math
 import time
 
 import numpy as np
-import scipy.optimize
 
 from .._jax import jnp
 from ..discretize.stability import stability_margin
@@ -50,7 +49,7 @@ from . import riccati
 from .certified import maximum_from_above
 from .game import Game
 from .lanczos import cluster_wall, top_eigenpairs
-from .interior import MAX_ITERATIONS, barrier_newton
+from .interior import MAX_ITERATIONS, barrier_newton, least_squares_multipliers
 from .linesearch import StepRejected
 from .saddle import NewtonOptions, _Game, solve_saddle
 from .wall_gradient import threshold_gradients
@@ -156,9 +155,9 @@ def _kkt(grad_f, candidates, V: float) -> tuple[dict, float, float]:
     """KKT multipliers of the nearly active constraints, independently of the wall solve.
 
     grad_f: ∇V in log k.  candidates: (name, value c ≥ 0, gradient ∇c in log k).  V: the value.
-    λ ≥ 0 minimises ‖∇V − Σλ_i∇c_i‖² + ‖(λ_i c_i)‖²: stationarity and complementarity in the
-    same units (of V), so a constraint at a distance c takes up gradient only as far as it pays
-    for it (non-negative least squares, scipy.optimize.nnls, on the stacked system). Returns
+    λ ≥ 0 minimises ‖∇V − Σλ_i∇c_i‖² + ‖(λ_i c_i)‖² (:func:`.interior.least_squares_multipliers`,
+    which also measures the barrier's start): stationarity and complementarity in the same units
+    (of V), so a constraint at a distance c takes up gradient only as far as it pays for it. Returns
     ({name: λ} for λ > 0, the stationarity residual ‖∇V − Σλ∇c‖∞ / |V| (the relative change of
     V that a 1 % change of any gain along the constraints can still buy, ×100), the
     complementarity max λ_i c_i / |V|).
@@ -168,10 +167,8 @@ def _kkt(grad_f, candidates, V: float) -> tuple[dict, float, float]:
         return {}, float(np.max(np.abs(grad_f))) / scale, 0.0
     A = np.stack([g for _, _, g in candidates], axis=1)
     c = np.array([max(float(c), 0.0) for _, c, _ in candidates])
-    lam, _ = scipy.optimize.nnls(np.vstack([A, np.diag(c)]),
-                                 np.concatenate([grad_f, np.zeros(c.size)]))
-    resid = float(np.max(np.abs(grad_f - A @ lam))) / scale
-    comp = float(np.max(lam * c)) / scale
+    lam, resid, comp = least_squares_multipliers(grad_f, A, c)
+    resid, comp = resid / scale, comp / scale
     out: dict = {}
     for l, (name, _, _) in zip(lam, candidates):
         if l > 0.0:  # the cluster's members are one "concavity wall": their λ add up

@@ -119,17 +119,28 @@ def _damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
     return B - np.outer(Bs, Bs) / sBs + np.outer(r, r) / float(r @ s)
 
 
+def least_squares_multipliers(g, A, gaps):
+    """KKT multipliers that a point's gradient supports, independently of any method.
+
+    g [n]: ∇f.  A [n, m]: the constraints' gradients as columns.  gaps [m] ≥ 0: their values.
+    The multipliers y ≥ 0 minimise ‖g − Ay‖² + ‖(y_i gaps_i)‖²: stationarity and complementarity
+    in the same units (of f), so a constraint at a distance takes up gradient only as far as it
+    pays for it (scipy.optimize.nnls on the stacked system). Returns (y [m], the stationarity
+    residual ‖g − Ay‖∞, the complementarity max y_i gaps_i).
+    """
+    y, _ = scipy.optimize.nnls(np.vstack([A, np.diag(gaps)]),
+                               np.concatenate([g, np.zeros(gaps.size)]))
+    return y, float(np.max(np.abs(g - A @ y))), float(np.max(y * gaps, initial=0.0))
+
+
 def kkt_error(g_f, G_c, c, lo_gap, hi_gap) -> float:
-    """The KKT error of a point in units of f: max(‖∇f − G_cᵀλ − z_lo + z_hi‖∞, max λ_i c_i)
-    with the non-negative multipliers (λ, z) that minimise the stationarity and complementarity
-    residuals together (scipy.optimize.nnls on the stacked system; a far constraint, charged for
-    its distance, takes up no gradient)."""
+    """The KKT error of a point in units of f: the larger of the stationarity and
+    complementarity residuals of :func:`least_squares_multipliers` over the constraints
+    (G_c [m, n], values c) and the box (gaps to lo and hi)."""
     n = g_f.size
-    A = np.hstack([G_c.T, np.eye(n), -np.eye(n)])
-    gaps = np.concatenate([c, lo_gap, hi_gap])
-    mult, _ = scipy.optimize.nnls(np.vstack([A, np.diag(gaps)]),
-                                  np.concatenate([g_f, np.zeros(gaps.size)]))
-    return max(float(np.max(np.abs(g_f - A @ mult))), float(np.max(mult * gaps)))
+    _, stationarity, complementarity = least_squares_multipliers(
+        g_f, np.hstack([G_c.T, np.eye(n), -np.eye(n)]), np.concatenate([c, lo_gap, hi_gap]))
+    return max(stationarity, complementarity)
 
 
 def _dual_step(x, dx) -> float:
@@ -183,7 +194,7 @@ def barrier_newton(value: Callable, derivatives: Callable, theta0, lo, hi, *,
     # The first weight: the largest at or below the start's KKT error (the module docstring).
     error0 = kkt_error(g_f, G_c, c, theta - lo, hi - theta)
     stage = next((i for i, r in enumerate(rhos) if r <= error0), len(rhos) - 1)
-    lam, z_lo, z_hi = (rhos[stage] / c, rhos[stage] / (theta - lo), rhos[stage] / (hi - theta))
+    lam, z_lo, z_hi = rhos[stage] / c, rhos[stage] / (theta - lo), rhos[stage] / (hi - theta)
 
     def phi_of(rho, f_, c_, t):
         return f_ - rho * (np.sum(np.log(c_)) + np.sum(np.log(t - lo)) + np.sum(np.log(hi - t)))
